@@ -134,6 +134,28 @@ def test_bfloat16_agrees_with_float32(trained, scenes):
         load_estimator(None, precision="half")
 
 
+def test_class_prior_shifts_the_labels_toward_its_class(trained, scenes):
+    scene = scenes[0]
+    obj = scene.points[scene.object_mask]
+    est = Estimator(trained, device="cpu", num_points=1024)
+    plain = est.predict(obj)
+    drawer = int(PartClass.slider_drawer)
+    door = int(PartClass.hinge_door)
+    mild = est.predict(obj, class_prior={drawer: 1.0})
+    # a point can only move to the favoured class, never away from it
+    moved = mild.sem_label != plain.sem_label
+    assert np.all(mild.sem_label[moved] == drawer)
+    assert np.count_nonzero(mild.sem_label == drawer) >= np.count_nonzero(plain.sem_label == drawer)
+    # an overwhelming prior labels every point with its class, and NPCS is gathered by it
+    forced = est.predict(obj, class_prior={door: 1e3})
+    assert np.all(forced.sem_label == door)
+    assert {int(p.class_id) for p in forced.parts} <= {door}
+    with pytest.raises(InputError, match=r"class id 0 is not a part class \(1..9\)"):
+        est.predict(obj, class_prior={0: 1.0})
+    with pytest.raises(InputError, match="not finite"):
+        est.predict(obj, class_prior={drawer: float("nan")})
+
+
 def test_no_visible_part_gives_an_empty_list_and_says_so(trained):
     import copy
 

@@ -110,7 +110,18 @@ def test_dry_run_plans_and_draws_without_an_arm(tmp_path, sim_calibration):
     assert not (outcome.run_dir / "execution").exists()
 
 
-def test_the_network_path_with_an_untrained_model(tmp_path, tiny_model):
+def test_the_network_path_with_an_untrained_model(tmp_path, tiny_model, monkeypatch):
+    from yoeo_robot.parts import CLASS_IDS
+    from yoeo_robot.perception.estimator import Estimator
+
+    priors = []
+    predict = Estimator.predict
+
+    def predict_and_note(self, points, colors=None, class_prior=None):
+        priors.append(class_prior)
+        return predict(self, points, colors, class_prior=class_prior)
+
+    monkeypatch.setattr(Estimator, "predict", predict_and_note)
     calibration = sample_calibration(tmp_path / "cal.yaml", read_scene(SAMPLE).meta)
     config = _config(
         tmp_path,
@@ -127,6 +138,8 @@ def test_the_network_path_with_an_untrained_model(tmp_path, tiny_model):
     assert report["perception_ms"]["network"] > 0
     predictions = json.loads((outcome.run_dir / "predictions.json").read_text())
     assert predictions["view_points"] > 1000 and predictions["network_points"] == 1024
+    # every pass favours the task's target class by the configured log-odds
+    assert priors == [{CLASS_IDS["slider_drawer"]: 1.0}] * PerceptionConfig().passes
     if outcome.status != "ok":
         assert report["stopped_at"] in ("target", "plan") and report["exit_code"] in (3, 4)
 

@@ -186,6 +186,16 @@ def run(
         str | None,
         typer.Option("--precision", help="Network arithmetic: auto (default), fp32 or bf16."),
     ] = None,
+    target_prior: Annotated[
+        float | None,
+        typer.Option(
+            "--target-prior",
+            min=0.0,
+            max=5.0,
+            help="Log-odds added to the task's target class before each point's class is "
+            "chosen (default 1.0; 0 = the network alone).",
+        ),
+    ] = None,
     oracle: Annotated[
         bool,
         typer.Option(
@@ -246,6 +256,7 @@ def run(
         ("perception", "model", model),
         ("perception", "device", device),
         ("perception", "precision", precision),
+        ("perception", "target_prior", target_prior),
         ("perception", "oracle", oracle or None),
         ("segmentation", "method", segmenter),
         ("segmentation", "prompt", prompt),

@@ -241,11 +241,33 @@ class Estimator:
 
             torch.cuda.synchronize()
 
-    def predict(self, points: Any, colors: Any = None) -> Prediction:
+    def _class_bias(self, class_prior: dict[int, float] | None) -> Any:
+        """The (num_classes,) log-odds tensor of ``class_prior`` (None when empty)."""
+        if not class_prior:
+            return None
+        import torch
+
+        bias = torch.zeros(self.config.num_classes, device=self.device)
+        for class_id, log_odds in class_prior.items():
+            if not 1 <= int(class_id) < self.config.num_classes:
+                raise InputError(
+                    f"class id {class_id} is not a part class (1..{self.config.num_classes - 1})",
+                    key="class_prior",
+                )
+            if not np.isfinite(log_odds):
+                raise InputError(f"log-odds {log_odds} is not finite", key="class_prior")
+            bias[int(class_id)] = float(log_odds)
+        return bias
+
+    def predict(
+        self, points: Any, colors: Any = None, class_prior: dict[int, float] | None = None
+    ) -> Prediction:
         """Parts and per-point outputs for one object cloud (N,3) in the camera frame [m].
 
         ``colors`` (N,3) uint8 or float in [0,1] is used when the model was trained with
-        colours (grey otherwise). Raises :class:`InputError` on bad input.
+        colours (grey otherwise). ``class_prior`` maps class ids (1..9) to log-odds added
+        to their semantic logits before the arg-max: what the caller knows the object
+        holds (a task names its target class). Raises :class:`InputError` on bad input.
         """
         import torch
         from scipy.spatial import cKDTree
@@ -255,6 +277,7 @@ class Estimator:
         from yoeo_robot.perception.postprocess import run_postprocess
 
         pts, cols = check_points(points, colors)
+        bias = self._class_bias(class_prior)
         n = len(pts)
         stages = dict.fromkeys(STAGES, 0.0)
         cfg = self.config
@@ -283,7 +306,7 @@ class Estimator:
             torch.autocast(device_type, torch.bfloat16, enabled=self.precision == "bf16"),
         ):
             features = torch.from_numpy(features_np)[None].to(self.device)
-            out = self.model.pyramid_forward(features, pyramid)
+            out = self.model.pyramid_forward(features, pyramid, class_bias=bias)
             probs = torch.softmax(out.sem_logits[0].float(), dim=-1)
             score_t, label_t = probs.max(dim=-1)
             npcs_t = torch.zeros(len(xyz), 3, device=self.device)

@@ -328,6 +328,7 @@ class YoeoNet(nn.Module):
         pool: tuple[torch.Tensor, ...],
         up: tuple[torch.Tensor, ...],
         npcs_class: torch.Tensor | None = None,
+        class_bias: torch.Tensor | None = None,
     ) -> NetOutput:
         """Run the network on a batch.
 
@@ -335,9 +336,14 @@ class YoeoNet(nn.Module):
         :mod:`yoeo_robot.perception.neighbors`, built on the normalised xyz.
         ``npcs_class`` (B,N) long: the class (1..9) each point's NPCS is gathered by, 0 to
         skip the point; ``None`` gathers by the predicted class.
+        ``class_bias`` (num_classes,): log-odds added to the semantic logits (returned
+        with them) before the predicted class is taken: a prior on which classes the
+        object holds (inference only).
         """
         trunk = self.backbone(features, xyz, neighbors, pool, up)
         sem_logits = self.semantic_head(trunk)
+        if class_bias is not None:
+            sem_logits = sem_logits + class_bias.to(sem_logits.dtype)
         offsets = self.offset_head(trunk)
         if npcs_class is None:
             npcs_class = sem_logits.argmax(dim=-1)
@@ -381,10 +387,22 @@ class YoeoNet(nn.Module):
         )
 
     def pyramid_forward(
-        self, features: torch.Tensor, pyramid: Pyramid, npcs_class: torch.Tensor | None = None
+        self,
+        features: torch.Tensor,
+        pyramid: Pyramid,
+        npcs_class: torch.Tensor | None = None,
+        class_bias: torch.Tensor | None = None,
     ) -> NetOutput:
         """:meth:`forward` with the indices taken from a :class:`Pyramid`."""
-        return self(features, pyramid.xyz, pyramid.neighbors, pyramid.pool, pyramid.up, npcs_class)
+        return self(
+            features,
+            pyramid.xyz,
+            pyramid.neighbors,
+            pyramid.pool,
+            pyramid.up,
+            npcs_class,
+            class_bias,
+        )
 
 
 @torch.no_grad()

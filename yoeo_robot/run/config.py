@@ -56,6 +56,13 @@ class PerceptionConfig(StrictModel):
         le=16,
         description="network passes on different random subsets of the view, parts merged",
     )
+    target_prior: float = Field(
+        default=1.0,
+        ge=0.0,
+        le=5.0,
+        description="log-odds added to the task's target class before each point's class "
+        "is chosen: the task says the object has such a part (0 = the network alone)",
+    )
     refine: bool = Field(
         default=True,
         description="snap each part's grasped faces onto its own observed points",

@@ -163,10 +163,17 @@ def merge_parts(parts: list[PartEstimate], *, min_distance_m: float = 0.03) -> l
     return kept
 
 
-def predict_passes(estimator, points: np.ndarray, colors: np.ndarray | None, passes: int):
+def predict_passes(
+    estimator,
+    points: np.ndarray,
+    colors: np.ndarray | None,
+    passes: int,
+    class_prior: dict[int, float] | None = None,
+):
     """Run the estimator ``passes`` times, each on another random subset of the points (when
     the view holds more points than the network sees), and merge the parts found
     (:func:`merge_parts`): a part the network misses on one subset it often finds on another.
+    ``class_prior`` goes to every pass (:meth:`~yoeo_robot.perception.estimator.Estimator.predict`).
 
     The per-point outputs are those of the first pass; ``stages_ms`` adds up every pass.
     """
@@ -177,7 +184,7 @@ def predict_passes(estimator, points: np.ndarray, colors: np.ndarray | None, pas
     try:
         for k in range(max(1, passes)):
             estimator.seed = seed + k
-            predictions.append(estimator.predict(points, colors))
+            predictions.append(estimator.predict(points, colors, class_prior=class_prior))
     finally:
         estimator.seed = seed
     first = predictions[0]

@@ -506,7 +506,14 @@ def _perceive(config: RunConfig, capture: Any, segmentation: Any, res: RunResour
     from yoeo_robot.run.perception import predict_passes
 
     colors = None if capture.colors is None else capture.colors[view]
-    return view, predict_passes(res.estimator, capture.points[view], colors, p.passes)
+    prior = None
+    if p.target_prior:
+        from yoeo_robot.parts import CLASS_IDS
+
+        prior = {CLASS_IDS[res.task.target_class]: p.target_prior}
+    return view, predict_passes(
+        res.estimator, capture.points[view], colors, p.passes, class_prior=prior
+    )
 
 
 def _camera_parts(prediction: Any, view: np.ndarray) -> list[Any]:
