@@ -311,7 +311,9 @@ class YoeoNet(nn.Module):
             f = block(f, xyz[level], neighbors[level])
             if level == 0:
                 skips.append(f)
-            f = gather_neighbors(f, pool[level]).max(dim=2).values
+            pooled = gather_neighbors(f, pool[level])
+            # amax: the same values without the arg-max indices (which backward needs)
+            f = pooled.max(dim=2).values if torch.is_grad_enabled() else pooled.amax(dim=2)
             skips.append(f)
         f = self.bottleneck(f)
         for j, layer in enumerate(self.decoder):

@@ -91,10 +91,10 @@ class PostprocessConfig(StrictModel):
     min_score: float = Field(
         default=0.0, ge=0.0, le=1.0, description="Points with a lower class score are ignored."
     )
-    ransac_hypotheses: int = Field(default=256, ge=1, description="Minimal samples per part.")
+    ransac_hypotheses: int = Field(default=128, ge=1, description="Minimal samples per part.")
     ransac_sample_size: int = Field(default=4, ge=3, description="Pairs per minimal sample.")
     ransac_max_score_points: int = Field(
-        default=1024, ge=16, description="Pairs used to score hypotheses (random subset)."
+        default=512, ge=16, description="Pairs used to score hypotheses (random subset)."
     )
     ransac_refine_iterations: int = Field(default=2, ge=0, description="Refits on the inliers.")
     min_inlier_ratio: float = Field(
