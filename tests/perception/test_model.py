@@ -167,6 +167,13 @@ def test_training_and_inference_attention_agree():
     with torch.enable_grad():
         graded = model.pyramid_forward(feats.clone().requires_grad_(True), pyr)
     torch.testing.assert_close(ref.sem_logits, graded.sem_logits.detach(), atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(ref.offsets, graded.offsets.detach(), atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(ref.npcs_logits, graded.npcs_logits.detach(), atol=1e-4, rtol=1e-4)
+    # the inference path under bfloat16 autocast: same shapes, close values
+    with torch.inference_mode(), torch.autocast("cpu", torch.bfloat16):
+        half = model.pyramid_forward(feats, pyr)
+    assert half.sem_logits.shape == ref.sem_logits.shape
+    assert torch.allclose(half.sem_logits.float(), ref.sem_logits, atol=0.1, rtol=0.05)
 
 
 def test_decode_npcs_finds_the_peak_bin():

@@ -136,7 +136,10 @@ class SharedMLP(nn.Module):
         self.act = nn.LeakyReLU(0.2) if act else None
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        y = self.linear(x)
+        return self.finish(self.linear(x))
+
+    def finish(self, y: torch.Tensor) -> torch.Tensor:
+        """Batch norm and activation of the linear layer's output ``y``."""
         if self.bn is not None:
             shape = y.shape
             y = self.bn(y.reshape(-1, shape[-1])).reshape(shape)
@@ -171,6 +174,30 @@ class AttentivePooling(nn.Module):
         pooled = x.mul_(weights).sum(dim=2).div_(weights.sum(dim=2))
         return self.mlp(pooled)
 
+    def pool_gathered(
+        self, f: torch.Tensor, neigh: torch.Tensor, pos: torch.Tensor, *, reuse_pos: bool = False
+    ) -> torch.Tensor:
+        """Inference: ``forward(cat([gather_neighbors(f, neigh), pos], -1))`` without the
+        concatenation.
+
+        The score layer is split into its feature and position columns; the feature columns
+        act on the N points before they are gathered (K times fewer rows), so the (B,N,K,2C)
+        input is never built. ``f`` (B,N,C), ``neigh`` (B,N,K), ``pos`` (B,N,K,C);
+        ``reuse_pos`` lets ``pos`` be overwritten.
+        """
+        c = f.shape[-1]
+        weight = self.score.weight
+        scores = gather_neighbors(f @ weight[:, :c].t().to(f.dtype), neigh)
+        width = scores.shape[-1]
+        pos = pos.to(scores.dtype)
+        scores.view(-1, width).addmm_(pos.reshape(-1, c), weight[:, c:].t().to(scores.dtype))
+        weights = scores.sub_(scores.amax(dim=2, keepdim=True)).exp_()
+        total = weights.sum(dim=2)
+        pooled_f = gather_neighbors(f.to(weights.dtype), neigh).mul_(weights[..., :c]).sum(dim=2)
+        on_pos = weights[..., c:]
+        pooled_p = (pos.mul_(on_pos) if reuse_pos else pos * on_pos).sum(dim=2)
+        return self.mlp(torch.cat([pooled_f, pooled_p], dim=-1).div_(total))
+
 
 class DilatedResidualBlock(nn.Module):
     """Two local feature aggregation units with a residual shortcut (RandLA-Net)."""
@@ -188,6 +215,8 @@ class DilatedResidualBlock(nn.Module):
         self.act = nn.LeakyReLU(0.2)
 
     def forward(self, feat: torch.Tensor, xyz: torch.Tensor, neigh: torch.Tensor) -> torch.Tensor:
+        if not torch.is_grad_enabled():
+            return self._infer(feat, xyz, neigh)
         k = neigh.shape[-1]
         n_xyz = gather_neighbors(xyz, neigh)
         centre = xyz.unsqueeze(2).expand(-1, -1, k, -1)
@@ -198,6 +227,29 @@ class DilatedResidualBlock(nn.Module):
         f = self.att1(torch.cat([gather_neighbors(f, neigh), pos], dim=-1))
         pos = self.pos2(pos)
         f = self.att2(torch.cat([gather_neighbors(f, neigh), pos], dim=-1))
+        return self.act(self.mlp2(f) + self.shortcut(feat))
+
+    def _infer(self, feat: torch.Tensor, xyz: torch.Tensor, neigh: torch.Tensor) -> torch.Tensor:
+        """:meth:`forward` without autograd, reordered so that no (B,N,K,·) concatenation is
+        built: the position encoding's linear layer on ``[dist, rel, centre, neighbour]`` is
+        ``dist w_d + centre (W_r + W_c) + neighbour (W_n - W_r) + b`` (``rel = centre -
+        neighbour``), whose last two terms are per point; the attention is split likewise
+        (:meth:`AttentivePooling.pool_gathered`)."""
+        w = self.pos1.linear.weight  # (half, 10): columns dist | rel | centre | neighbour
+        b = self.pos1.linear.bias
+        per_centre = xyz @ (w[:, 1:4] + w[:, 4:7]).t().to(xyz.dtype)
+        if b is not None:
+            per_centre = per_centre + b.to(per_centre.dtype)
+        per_neighbour = xyz @ (w[:, 7:10] - w[:, 1:4]).t().to(xyz.dtype)
+        rel = xyz.unsqueeze(2) - gather_neighbors(xyz, neigh)
+        dist = rel.norm(dim=-1, keepdim=True)
+        pre = gather_neighbors(per_neighbour, neigh).add_(per_centre.unsqueeze(2))
+        pre = pre.to(torch.promote_types(pre.dtype, dist.dtype))
+        pre.addcmul_(dist.to(pre.dtype), w[:, 0].to(pre.dtype))
+        pos = self.pos1.finish(pre)
+        f = self.att1.pool_gathered(self.mlp1(feat), neigh, pos)
+        pos = self.pos2(pos)
+        f = self.att2.pool_gathered(f, neigh, pos, reuse_pos=True)
         return self.act(self.mlp2(f) + self.shortcut(feat))
 
 
