@@ -67,7 +67,10 @@ def _params(radius_m: float, min_points: int, core: int, inlier_m: float) -> Par
 # two drawers is then too sparse to join their clusters. The inlier thresholds (and the
 # inlier ratio below) were chosen on the validation split of the shipped model's data
 # (README, model card): twice the first guesses, which had let through too few drawers and
-# doors (recall 7 % against 22 %, A10 9.5 % against 13.1 %).
+# doors (recall 7 % against 22 %, A10 9.5 % against 13.1 %). A bucket handle's votes
+# spread along its 20 cm arch (its box centre is in the air under the apex), so its radius
+# is a door's: 1.5 cm split one arch into several parts (synth_handle/val A10 30.9 % at
+# 1.5 cm, 42.6 % at 4 cm, 44.1 % at 5 cm).
 DEFAULT_CLASS_PARAMS: dict[str, PartClassParams] = {
     "line_fixed_handle": _params(0.015, 10, 5, 0.012),
     "round_fixed_handle": _params(0.010, 8, 4, 0.008),
@@ -77,7 +80,7 @@ DEFAULT_CLASS_PARAMS: dict[str, PartClassParams] = {
     "slider_lid": _params(0.030, 30, 15, 0.030),
     "hinge_lid": _params(0.040, 40, 20, 0.040),
     "hinge_knob": _params(0.010, 8, 4, 0.008),
-    "hinge_handle": _params(0.015, 10, 5, 0.016),
+    "hinge_handle": _params(0.040, 10, 5, 0.016),
 }
 
 
