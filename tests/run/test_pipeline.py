@@ -139,7 +139,7 @@ def test_the_network_path_with_an_untrained_model(tmp_path, tiny_model, monkeypa
     predictions = json.loads((outcome.run_dir / "predictions.json").read_text())
     assert predictions["view_points"] > 1000 and predictions["network_points"] == 1024
     # every pass favours the task's target class by the configured log-odds
-    assert priors == [{CLASS_IDS["slider_drawer"]: 1.0}] * PerceptionConfig().passes
+    assert priors == [{CLASS_IDS["slider_drawer"]: 0.5}] * PerceptionConfig().passes
     if outcome.status != "ok":
         assert report["stopped_at"] in ("target", "plan") and report["exit_code"] in (3, 4)
 

@@ -193,7 +193,7 @@ def run(
             min=0.0,
             max=5.0,
             help="Log-odds added to the task's target class before each point's class is "
-            "chosen (default 1.0; 0 = the network alone).",
+            "chosen (default 0.5; 0 = the network alone).",
         ),
     ] = None,
     oracle: Annotated[

@@ -57,7 +57,7 @@ class PerceptionConfig(StrictModel):
         description="network passes on different random subsets of the view, parts merged",
     )
     target_prior: float = Field(
-        default=1.0,
+        default=0.5,
         ge=0.0,
         le=5.0,
         description="log-odds added to the task's target class before each point's class "
