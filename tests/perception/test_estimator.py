@@ -117,6 +117,38 @@ def test_trained_network_finds_the_parts(trained, scenes):
         assert np.linalg.norm(found[int(cls)].t - scene.part_t[k]) < 0.05
 
 
+def test_a_failed_compile_is_reported_and_the_estimator_runs_uncompiled(
+    trained, scenes, monkeypatch, caplog
+):
+    def broken_compile(fn, *args, **kwargs):
+        def call(*a, **k):
+            raise RuntimeError("no working C++ compiler found\nsecond line")
+
+        return call
+
+    monkeypatch.setattr(torch, "compile", broken_compile)
+    obj = scenes[0].points[scenes[0].object_mask]
+    est = Estimator(trained, device="cpu", num_points=1024, compile=True)
+    assert not est.compiled
+    assert est.compile_error == "RuntimeError: no working C++ compiler found"
+    assert "torch.compile failed" in caplog.text
+    eager = Estimator(trained, device="cpu", num_points=1024).predict(obj)
+    after = est.predict(obj)  # the eager backbone is back
+    np.testing.assert_array_equal(after.sem_label, eager.sem_label)
+    np.testing.assert_allclose(after.offsets, eager.offsets, atol=1e-6)
+
+
+@pytest.mark.slow
+def test_a_compiled_network_gives_the_eager_outputs(trained, scenes):
+    obj = scenes[1].points[scenes[1].object_mask]
+    est = Estimator(trained, device="cpu", num_points=1024, compile=True)
+    assert est.compiled, est.compile_error
+    compiled = est.predict(obj)
+    eager = Estimator(trained, device="cpu", num_points=1024).predict(obj)
+    assert np.mean(compiled.sem_label == eager.sem_label) > 0.999
+    np.testing.assert_allclose(compiled.offsets, eager.offsets, atol=1e-4)
+
+
 def test_bfloat16_agrees_with_float32(trained, scenes):
     scene = scenes[1]
     obj = scene.points[scene.object_mask]

@@ -7,7 +7,7 @@ from typing import Annotated
 import typer
 from rich.table import Table
 
-from yoeo_robot.cli.common import JsonOpt, PrecisionOpt
+from yoeo_robot.cli.common import CompileOpt, JsonOpt, PrecisionOpt
 from yoeo_robot.console import console, emit_json
 
 
@@ -18,6 +18,10 @@ def _show_perception(result: dict) -> None:
         f" ({result['threads']} threads), {result['params_m']:.2f}M parameters, "
         f"weights: {result['weights']}"
     )
+    if result.get("compiled"):
+        console.print("network compiled (torch.compile)")
+    elif result.get("compile_error"):
+        console.print(f"[yellow]not compiled[/yellow]: {result['compile_error']}")
     table = Table("stage", "median ms", title="stages")
     for stage, ms in result["stages_ms"].items():
         table.add_row(stage, f"{ms:.1f}")
@@ -56,6 +60,7 @@ def bench(
     ik_poses: Annotated[int, typer.Option(help="Random IK targets (planning).")] = 1000,
     plan_runs: Annotated[int, typer.Option(help="Whole-plan runs (planning).")] = 20,
     precision: PrecisionOpt = "auto",
+    compile: CompileOpt = False,
     json_out: JsonOpt = False,
 ) -> None:
     """Measure points-to-poses speed (default), planning (--planning) or a driver (--driver)."""
@@ -93,6 +98,7 @@ def bench(
             threads=threads,
             model=model,
             precision=precision,
+            compile=compile,
         )
     if json_out:
         emit_json(result)

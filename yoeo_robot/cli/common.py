@@ -8,6 +8,7 @@ from typing import Annotated
 import typer
 
 __all__ = [
+    "CompileOpt",
     "DriverConfigOpt",
     "JsonOpt",
     "MockArmOpt",
@@ -47,6 +48,14 @@ PrecisionOpt = Annotated[
     typer.Option(
         "--precision",
         help="Network arithmetic: auto (bf16 on a GPU that has it, else fp32), fp32 or bf16.",
+    ),
+]
+CompileOpt = Annotated[
+    bool,
+    typer.Option(
+        "--compile",
+        help="Compile the network with torch.compile (needs a C++ compiler): tens "
+        "of seconds once at load, then faster calls at a fixed point count.",
     ),
 ]
 RunsDirOpt = Annotated[Path, typer.Option("--runs-dir", help="Where run records go.")]

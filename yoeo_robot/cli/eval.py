@@ -10,7 +10,7 @@ from rich import box
 from rich.markup import escape
 from rich.table import Table
 
-from yoeo_robot.cli.common import JsonOpt, PrecisionOpt
+from yoeo_robot.cli.common import CompileOpt, JsonOpt, PrecisionOpt
 from yoeo_robot.console import console, emit_json, progress
 from yoeo_robot.errors import InputError, RuntimeFailure
 
@@ -74,6 +74,7 @@ def eval_command(
         int | None, typer.Option("--limit", min=1, help="Evaluate only the first N files.")
     ] = None,
     precision: PrecisionOpt = "auto",
+    compile: CompileOpt = False,
     json_out: JsonOpt = False,
 ) -> None:
     """Run the estimator on every scene's object points and report pose metrics.
@@ -94,7 +95,7 @@ def eval_command(
         raise RuntimeFailure(
             f"the estimator (yoeo_robot.perception.estimator) cannot be imported: {exc}"
         ) from None
-    estimator = load_estimator(model, precision=precision)
+    estimator = load_estimator(model, precision=precision, compile=compile)
 
     def predict(scene):
         return estimator.predict(scene.points, scene.colors)

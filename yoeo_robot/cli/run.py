@@ -9,6 +9,7 @@ from typing import Annotated, Any
 import typer
 
 from yoeo_robot.cli.common import (
+    CompileOpt,
     DriverConfigOpt,
     JsonOpt,
     MockArmOpt,
@@ -186,6 +187,7 @@ def run(
         str | None,
         typer.Option("--precision", help="Network arithmetic: auto (default), fp32 or bf16."),
     ] = None,
+    compile: CompileOpt = False,
     target_prior: Annotated[
         float | None,
         typer.Option(
@@ -257,6 +259,7 @@ def run(
         ("perception", "device", device),
         ("perception", "precision", precision),
         ("perception", "target_prior", target_prior),
+        ("perception", "compile", compile or None),
         ("perception", "oracle", oracle or None),
         ("segmentation", "method", segmenter),
         ("segmentation", "prompt", prompt),

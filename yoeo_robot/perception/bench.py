@@ -60,7 +60,9 @@ def device_name(device: str) -> str:
     return platform.processor() or platform.machine()
 
 
-def _estimator(model: Any, device: str, points: int, precision: str) -> tuple[Any, str]:
+def _estimator(
+    model: Any, device: str, points: int, precision: str, compile: bool = False
+) -> tuple[Any, str]:
     """The estimator to time (its network point count set to ``points``) and its weights."""
     from yoeo_robot.perception.estimator import SHIPPED_MODEL, Estimator, load_estimator
     from yoeo_robot.perception.model import YoeoNet
@@ -71,10 +73,14 @@ def _estimator(model: Any, device: str, points: int, precision: str) -> tuple[An
     if model is None:
         if not SHIPPED_MODEL.is_file():
             # speed does not depend on the weights for the network; flagged in the result
-            untrained = Estimator(YoeoNet(), device=device, num_points=points, precision=precision)
+            untrained = Estimator(
+                YoeoNet(), device=device, num_points=points, precision=precision, compile=compile
+            )
             return untrained, "untrained"
         model = SHIPPED_MODEL
-    estimator = load_estimator(model, device=device, num_points=points, precision=precision)
+    estimator = load_estimator(
+        model, device=device, num_points=points, precision=precision, compile=compile
+    )
     return estimator, str(model)
 
 
@@ -89,6 +95,7 @@ def bench_perception(
     network_points: int | None = None,
     scene: str | Path | None = None,
     precision: str = "auto",
+    compile: bool = False,
 ) -> dict[str, Any]:
     """Median points-to-poses rate and per-stage times of one estimator call.
 
@@ -103,12 +110,14 @@ def bench_perception(
         network_points: points the network sees (None = ``points``).
         scene: scene file whose object points are timed (None = the packaged sample).
         precision: ``auto``, ``fp32`` or ``bf16`` (an Estimator passed in keeps its own).
+        compile: compile the network with ``torch.compile`` at load (not timed).
 
     Returns a dict with ``hz`` (median), ``hz_p90`` (rate at the 90th-percentile latency),
     ``points``, ``device``, ``device_name``, ``threads``, ``params_m``, ``stages_ms``
     (median per stage [ms]), ``total_ms`` (median), ``peak_mem_mb`` (RSS high-water on the
     CPU, ``torch.cuda.max_memory_allocated`` on a GPU), ``weights``, ``repeat`` and
-    ``parts_found`` (median count), ``network_points``, ``cloud`` (its source), ``precision``.
+    ``parts_found`` (median count), ``network_points``, ``cloud`` (its source), ``precision``,
+    ``compiled`` and ``compile_error`` (why compiling failed, or "").
     """
     import torch
 
@@ -124,7 +133,7 @@ def bench_perception(
             raise InputError(f"threads must be at least 1, got {threads}", key="threads")
         torch.set_num_threads(int(threads))
     net_points = int(network_points or points)
-    estimator, weights = _estimator(model, dev, net_points, precision)
+    estimator, weights = _estimator(model, dev, net_points, precision, compile)
     cloud, cloud_name = bench_cloud(points, scene, seed)
     if dev.startswith("cuda"):
         torch.cuda.reset_peak_memory_stats()
@@ -159,4 +168,6 @@ def bench_perception(
         "parts_found": float(np.median(parts)),
         "cloud": cloud_name,
         "precision": estimator.precision,
+        "compiled": bool(estimator.compiled),
+        "compile_error": estimator.compile_error,
     }

@@ -24,6 +24,16 @@ rows stay float32). ``auto``, the default, picks bfloat16 on a GPU that supports
 float32 on the CPU: on this project's AMX CPU bfloat16 was within 5 % of float32 at 8192
 points and slower at 2048 (README, Measured figures), so it is only taken when asked for.
 
+Compilation (``compile=True``, off by default): the dense part of the network (the
+encoder-decoder, where nearly all of its time goes, and the semantic and offset heads) is
+compiled with ``torch.compile`` (inductor, which
+needs a C++ compiler on the CPU) and warmed up at load on a cloud of ``num_points`` points,
+so the compile (tens of seconds the first time; the compiled kernels are cached on disk)
+happens before the first real call. It pays where the network's point count stays fixed
+(it is fixed at ``num_points`` for every cloud at least that large); a new count compiles
+again once. When compiling fails the estimator says why in a warning and in
+:attr:`Estimator.compile_error` and runs uncompiled.
+
 Plausibility: a part whose fitted box is larger than twice the cloud's diameter, or whose
 centre lies more than half a diameter outside the cloud's bounding box, is a failed
 alignment (typically a handful of points with inconsistent NPCS); it is dropped and
@@ -211,6 +221,7 @@ class Estimator:
         seed: int = 0,
         path: Path | None = None,
         precision: str = "auto",
+        compile: bool = False,
     ) -> None:
         from yoeo_robot.perception.model import count_parameters, fuse_batchnorm
 
@@ -230,6 +241,28 @@ class Estimator:
         self.postprocess = postprocess
         self.seed = int(seed)
         self.path = path
+        self.compiled = False
+        self.compile_error = ""
+        if compile:
+            self._compile()
+
+    def _compile(self) -> None:
+        """Compile the dense part and warm it up (module docstring); on failure stay eager."""
+        import torch
+
+        rng = np.random.default_rng(self.seed)
+        cloud = rng.normal(size=(max(self.num_points, MIN_INPUT_POINTS), 3))
+        cloud = 0.2 * cloud / np.linalg.norm(cloud, axis=1, keepdims=True)  # a 0.2 m sphere
+        try:
+            self.model.dense = torch.compile(self.model.dense)
+            self.predict(cloud)
+        except Exception as exc:  # inductor raises many kinds (no compiler, unsupported op)
+            del self.model.dense  # back to the eager method
+            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            self.compile_error = f"{type(exc).__name__}: {reason}"[:300]
+            log.warning("torch.compile failed, running uncompiled: %s", self.compile_error)
+            return
+        self.compiled = True
 
     @property
     def params_m(self) -> float:
@@ -393,11 +426,13 @@ def load_estimator(
     num_points: int | None = None,
     postprocess: Any = None,
     precision: str = "auto",
+    compile: bool = False,
 ) -> Estimator:
     """An :class:`Estimator` from a checkpoint (``None`` = the shipped ``yoeo_synth.pt``).
 
     ``num_points`` overrides the network's point count (default: the training count);
-    ``precision`` is ``auto``, ``fp32`` or ``bf16`` (see the module docstring).
+    ``precision`` is ``auto``, ``fp32`` or ``bf16``; ``compile`` compiles the network
+    (see the module docstring).
     Raises :class:`InputError` when the file is missing, unreadable, or lacks a head.
     """
     from yoeo_robot.perception.checkpoint import build_model, load_checkpoint
@@ -434,4 +469,5 @@ def load_estimator(
         postprocess=postprocess,
         path=path,
         precision=precision,
+        compile=compile,
     )

@@ -374,6 +374,19 @@ class YoeoNet(nn.Module):
             f = layer(torch.cat([skips[-j - 2], upsampled], dim=-1))
         return f
 
+    def dense(
+        self,
+        features: torch.Tensor,
+        xyz: tuple[torch.Tensor, ...],
+        neighbors: tuple[torch.Tensor, ...],
+        pool: tuple[torch.Tensor, ...],
+        up: tuple[torch.Tensor, ...],
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The part of :meth:`forward` whose shapes depend only on the point count: trunk
+        features (B,N,64), semantic logits (B,N,num_classes) and offsets (B,N,3)."""
+        trunk = self.backbone(features, xyz, neighbors, pool, up)
+        return trunk, self.semantic_head(trunk), self.offset_head(trunk)
+
     def forward(
         self,
         features: torch.Tensor,
@@ -394,11 +407,9 @@ class YoeoNet(nn.Module):
         with them) before the predicted class is taken: a prior on which classes the
         object holds (inference only).
         """
-        trunk = self.backbone(features, xyz, neighbors, pool, up)
-        sem_logits = self.semantic_head(trunk)
+        trunk, sem_logits, offsets = self.dense(features, xyz, neighbors, pool, up)
         if class_bias is not None:
             sem_logits = sem_logits + class_bias.to(sem_logits.dtype)
-        offsets = self.offset_head(trunk)
         if npcs_class is None:
             npcs_class = sem_logits.argmax(dim=-1)
         flat_cls = npcs_class.reshape(-1)

@@ -36,6 +36,11 @@ class PerceptionConfig(StrictModel):
         default="auto",
         description="network arithmetic: auto (bf16 on a GPU that has it, else fp32), fp32, bf16",
     )
+    compile: bool = Field(
+        default=False,
+        description="compile the network with torch.compile at load (tens of "
+        "seconds once; faster calls after)",
+    )
     network_points: int | None = Field(
         default=None, ge=256, description="points through the network (None: its training count)"
     )

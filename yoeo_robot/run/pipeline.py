@@ -312,7 +312,11 @@ def prepare(config: RunConfig, record: RunRecord | None = None) -> RunResources:
         estimator = timed(
             "model",
             lambda: load_estimator(
-                p.model, device=p.device, num_points=p.network_points, precision=p.precision
+                p.model,
+                device=p.device,
+                num_points=p.network_points,
+                precision=p.precision,
+                compile=p.compile,
             ),
         )
     limits = SafetyLimits.from_config(driver_config.safety, robot.fk)
