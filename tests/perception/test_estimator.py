@@ -133,7 +133,7 @@ def test_a_failed_compile_is_reported_and_the_estimator_runs_uncompiled(
     assert est.compile_error == "RuntimeError: no working C++ compiler found"
     assert "torch.compile failed" in caplog.text
     eager = Estimator(trained, device="cpu", num_points=1024).predict(obj)
-    after = est.predict(obj)  # the eager backbone is back
+    after = est.predict(obj)  # the eager network is back
     np.testing.assert_array_equal(after.sem_label, eager.sem_label)
     np.testing.assert_allclose(after.offsets, eager.offsets, atol=1e-6)
 

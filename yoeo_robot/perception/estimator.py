@@ -26,13 +26,12 @@ points and slower at 2048 (README, Measured figures), so it is only taken when a
 
 Compilation (``compile=True``, off by default): the dense part of the network (the
 encoder-decoder, where nearly all of its time goes, and the semantic and offset heads) is
-compiled with ``torch.compile`` (inductor, which
-needs a C++ compiler on the CPU) and warmed up at load on a cloud of ``num_points`` points,
-so the compile (tens of seconds the first time; the compiled kernels are cached on disk)
-happens before the first real call. It pays where the network's point count stays fixed
-(it is fixed at ``num_points`` for every cloud at least that large); a new count compiles
-again once. When compiling fails the estimator says why in a warning and in
-:attr:`Estimator.compile_error` and runs uncompiled.
+compiled with ``torch.compile`` (inductor, which needs a C++ compiler on the CPU) and warmed
+up at load on a cloud of ``num_points`` points, so the compile (tens of seconds the first
+time; the compiled kernels are cached on disk) happens before the first real call. It pays
+where the network's point count stays fixed (it is fixed at ``num_points`` for every cloud
+at least that large); a new count compiles again once. When compiling fails the estimator
+says why in a warning and in :attr:`Estimator.compile_error` and runs uncompiled.
 
 Plausibility: a part whose fitted box is larger than twice the cloud's diameter, or whose
 centre lies more than half a diameter outside the cloud's bounding box, is a failed
@@ -258,7 +257,8 @@ class Estimator:
             self.predict(cloud)
         except Exception as exc:  # inductor raises many kinds (no compiler, unsupported op)
             del self.model.dense  # back to the eager method
-            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            lines = str(exc).strip().splitlines()
+            reason = lines[0] if lines else type(exc).__name__
             self.compile_error = f"{type(exc).__name__}: {reason}"[:300]
             log.warning("torch.compile failed, running uncompiled: %s", self.compile_error)
             return
