@@ -71,6 +71,48 @@ def test_merge_keeps_the_best_estimate_of_each_part():
     assert [(p.class_id, p.score) for p in merged] == [(5, 0.9), (1, 0.7), (5, 0.5)]
 
 
+def test_consensus_merge_takes_the_agreeing_estimate_and_scores_support():
+    from yoeo_robot.geometry import rotation_about
+    from yoeo_robot.run.perception import merge_parts
+
+    def turned(part, deg):
+        from dataclasses import replace
+
+        return replace(part, R=rotation_about(np.array([0.0, 0.0, 1.0]), np.radians(deg)))
+
+    a = _part(5, [0.0, 0.0, 0.0], 0.5, size=0.3)
+    parts = [
+        turned(_part(5, [0.01, 0.0, 0.0], 0.9, size=0.3), 40),  # the outlier scores highest
+        a,
+        _part(5, [0.0, 0.01, 0.0], 0.6, size=0.3),
+        _part(5, [0.0, 0.6, 0.0], 0.95),  # another drawer, found by one pass of three
+    ]
+    passes = [0, 1, 2, 0]
+    best = merge_parts(parts, pass_index=passes, passes=3, mode="best")
+    assert [p.score for p in best] == [0.95, 0.9]
+    merged = merge_parts(parts, pass_index=passes, passes=3, mode="consensus")
+    assert len(merged) == 2
+    found_by_all, found_once = merged
+    assert np.allclose(found_by_all.R, np.eye(3)) and np.allclose(found_by_all.t, a.t)
+    assert found_by_all.score == (0.9 + 0.5 + 0.6) / 3
+    assert found_once.score == 0.95 / 3
+    # two estimates from one pass count once, with that pass's best score
+    twice = merge_parts(parts[:2], pass_index=[0, 0], passes=2, mode="consensus")
+    assert [p.score for p in twice] == [0.9 / 2]
+
+
+def test_consensus_merge_needs_the_passes():
+    import pytest
+
+    from yoeo_robot.errors import InputError
+    from yoeo_robot.run.perception import merge_parts
+
+    with pytest.raises(InputError, match="pass"):
+        merge_parts([_part(5, [0, 0, 0], 0.5)], mode="consensus")
+    with pytest.raises(InputError, match="unknown merge mode 'mean'"):
+        merge_parts([_part(5, [0, 0, 0], 0.5)], mode="mean")
+
+
 def test_passes_run_the_network_on_other_subsets(tiny_model):
     from yoeo_robot.perception.estimator import load_estimator
     from yoeo_robot.run.perception import predict_passes

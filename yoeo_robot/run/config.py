@@ -61,6 +61,12 @@ class PerceptionConfig(StrictModel):
         le=16,
         description="network passes on different random subsets of the view, parts merged",
     )
+    merge: Literal["best", "consensus"] = Field(
+        default="best",
+        description="how one part's estimates from the passes become one: best = the "
+        "highest-scoring; consensus = the one nearest the others, scored by how many passes "
+        "found it",
+    )
     target_prior: float = Field(
         default=0.5,
         ge=0.0,

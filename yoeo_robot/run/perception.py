@@ -23,6 +23,7 @@ from yoeo_robot.perception.estimator import Prediction
 from yoeo_robot.planning.collision import ObjectBox
 
 __all__ = [
+    "MERGE_MODES",
     "ORACLE_MIN_POINTS",
     "even_subsample",
     "merge_parts",
@@ -144,23 +145,82 @@ def oracle_prediction(capture: Capture, index: np.ndarray) -> Prediction:
     )
 
 
-def merge_parts(parts: list[PartEstimate], *, min_distance_m: float = 0.03) -> list[PartEstimate]:
+MERGE_MODES = ("best", "consensus")
+"""How the estimates of one physical part from several passes become one (see
+:func:`merge_parts`)."""
+
+
+def _box_distance(a: PartEstimate, b: PartEstimate) -> float:
+    """Symmetric corner distance of two boxes [m]: the mean distance from each box's corners
+    to the other's nearest corner, both ways. Blind to the order of the corners, so boxes
+    that differ only by a symmetry of the box (a turn of 180 deg about an axis) are at 0."""
+    signs = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])
+
+    def corners(p: PartEstimate) -> np.ndarray:
+        return np.asarray(p.t, float) + (signs * np.asarray(p.extents, float)) @ np.asarray(p.R).T
+
+    d = np.linalg.norm(corners(a)[:, None] - corners(b)[None], axis=-1)
+    return 0.5 * float(d.min(axis=0).mean() + d.min(axis=1).mean())
+
+
+def merge_parts(
+    parts: list[PartEstimate],
+    *,
+    min_distance_m: float = 0.03,
+    pass_index: list[int] | None = None,
+    passes: int | None = None,
+    mode: str = "best",
+) -> list[PartEstimate]:
     """One part per physical part: estimates of the same class whose centres lie closer than
-    a quarter of the smaller box diagonal (at least ``min_distance_m``) are one part, and the
-    highest-scoring estimate stands for it. Sorted by score, best first."""
-    kept: list[PartEstimate] = []
-    for part in sorted(parts, key=lambda p: -float(p.score)):
-        duplicate = False
-        for other in kept:
+    a quarter of the smaller box diagonal (at least ``min_distance_m``) are one part.
+
+    ``mode`` ``best``: the highest-scoring estimate stands for it. ``consensus`` (needs
+    ``pass_index``, the pass each estimate came from, and ``passes``, how many ran): the
+    estimate nearest the others (the
+    medoid by :func:`_box_distance`, from three estimates on) stands for it, and its score
+    is the mean over all passes of the pass's best score for it (0 where a pass missed it): a
+    part every pass finds, in agreeing poses, outranks one a single pass found. Sorted by
+    score, best first."""
+    if mode not in MERGE_MODES:
+        raise InputError(f"unknown merge mode {mode!r} (known: {', '.join(MERGE_MODES)})")
+    if mode == "consensus" and (pass_index is None or not passes):
+        raise InputError(
+            "the consensus merge needs the pass of each estimate and the pass count",
+            key="pass_index",
+        )
+    order = sorted(range(len(parts)), key=lambda i: -float(parts[i].score))
+    groups: list[list[int]] = []
+    for i in order:
+        part = parts[i]
+        for group in groups:
+            other = parts[group[0]]
             if int(other.class_id) != int(part.class_id):
                 continue
             reach = max(min_distance_m, 0.25 * min(float(part.scale), float(other.scale)))
             if np.linalg.norm(np.asarray(part.t) - np.asarray(other.t)) < reach:
-                duplicate = True
+                group.append(i)
                 break
-        if not duplicate:
-            kept.append(part)
-    return kept
+        else:
+            groups.append([i])
+    if mode == "best":
+        return [parts[g[0]] for g in groups]
+    from dataclasses import replace
+
+    merged = []
+    for group in groups:
+        best_per_pass: dict[int, float] = {}
+        for i in group:  # best first: the first of each pass is its best
+            best_per_pass.setdefault(pass_index[i], float(parts[i].score))
+        chosen = group[0]
+        if len(group) >= 3:
+            spread = [
+                np.median([_box_distance(parts[i], parts[j]) for j in group if j != i])
+                for i in group
+            ]
+            chosen = group[int(np.argmin(spread))]
+        score = sum(best_per_pass.values()) / passes
+        merged.append(replace(parts[chosen], score=score))
+    return sorted(merged, key=lambda p: -float(p.score))
 
 
 def predict_passes(
@@ -169,6 +229,7 @@ def predict_passes(
     colors: np.ndarray | None,
     passes: int,
     class_prior: dict[int, float] | None = None,
+    merge: str = "best",
 ):
     """Run the estimator ``passes`` times, each on another random subset of the points (when
     the view holds more points than the network sees), and merge the parts found
@@ -191,7 +252,12 @@ def predict_passes(
     if len(predictions) == 1:
         return first
     stages = {key: sum(p.stages_ms.get(key, 0.0) for p in predictions) for key in first.stages_ms}
-    parts = merge_parts([part for p in predictions for part in p.parts])
+    parts = merge_parts(
+        [part for p in predictions for part in p.parts],
+        pass_index=[k for k, p in enumerate(predictions) for _ in p.parts],
+        passes=len(predictions),
+        mode=merge,
+    )
     message = first.message if not parts else ""
     if not parts:
         message = f"{first.message} ({len(predictions)} passes)"

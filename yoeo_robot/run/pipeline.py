@@ -516,7 +516,7 @@ def _perceive(config: RunConfig, capture: Any, segmentation: Any, res: RunResour
 
         prior = {CLASS_IDS[res.task.target_class]: p.target_prior}
     return view, predict_passes(
-        res.estimator, capture.points[view], colors, p.passes, class_prior=prior
+        res.estimator, capture.points[view], colors, p.passes, class_prior=prior, merge=p.merge
     )
 
 
