@@ -122,6 +122,16 @@ def test_the_network_path_with_an_untrained_model(tmp_path, tiny_model, monkeypa
         return predict(self, points, colors, class_prior=class_prior)
 
     monkeypatch.setattr(Estimator, "predict", predict_and_note)
+    import yoeo_robot.run.perception as run_perception
+
+    modes = []
+    merge = run_perception.merge_parts
+
+    def merge_and_note(parts, **kwargs):
+        modes.append((kwargs["mode"], kwargs["passes"]))
+        return merge(parts, **kwargs)
+
+    monkeypatch.setattr(run_perception, "merge_parts", merge_and_note)
     calibration = sample_calibration(tmp_path / "cal.yaml", read_scene(SAMPLE).meta)
     config = _config(
         tmp_path,
@@ -129,7 +139,7 @@ def test_the_network_path_with_an_untrained_model(tmp_path, tiny_model, monkeypa
         source=f"file:{SAMPLE}",
         mode="dry-run",
         calibration=str(calibration),
-        perception=PerceptionConfig(model=str(tiny_model), network_points=1024),
+        perception=PerceptionConfig(model=str(tiny_model), network_points=1024, merge="best"),
         pictures=False,
     )
     outcome = run_task(config)
@@ -140,6 +150,7 @@ def test_the_network_path_with_an_untrained_model(tmp_path, tiny_model, monkeypa
     assert predictions["view_points"] > 1000 and predictions["network_points"] == 1024
     # every pass favours the task's target class by the configured log-odds
     assert priors == [{CLASS_IDS["slider_drawer"]: 0.5}] * PerceptionConfig().passes
+    assert modes == [("best", PerceptionConfig().passes)]  # the configured merge, all passes
     if outcome.status != "ok":
         assert report["stopped_at"] in ("target", "plan") and report["exit_code"] in (3, 4)
 

@@ -56,13 +56,13 @@ class PerceptionConfig(StrictModel):
         description="points within the object's box grown by this margin are shown",
     )
     passes: int = Field(
-        default=3,
+        default=5,
         ge=1,
         le=16,
         description="network passes on different random subsets of the view, parts merged",
     )
     merge: Literal["best", "consensus"] = Field(
-        default="best",
+        default="consensus",
         description="how one part's estimates from the passes become one: best = the "
         "highest-scoring; consensus = the one nearest the others, scored by how many passes "
         "found it",

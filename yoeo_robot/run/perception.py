@@ -229,11 +229,16 @@ def predict_passes(
     colors: np.ndarray | None,
     passes: int,
     class_prior: dict[int, float] | None = None,
-    merge: str = "best",
+    merge: str = "consensus",
 ):
     """Run the estimator ``passes`` times, each on another random subset of the points (when
     the view holds more points than the network sees), and merge the parts found
-    (:func:`merge_parts`): a part the network misses on one subset it often finds on another.
+    (:func:`merge_parts`, ``merge`` mode): a part the network misses on one subset it often
+    finds on another, and a pose most passes agree on is likelier right than the one
+    highest-scoring pass (consensus, the default; with the stage-5 checkpoint, 90 simulated
+    trials per task, seeds 200-289: five passes merged by consensus gave drawer 62,
+    hinge_handle 33, hinge_lid 85 successes against 53, 27, 84 for three passes merged by
+    best score).
     ``class_prior`` goes to every pass (:meth:`~yoeo_robot.perception.estimator.Estimator.predict`).
 
     The per-point outputs are those of the first pass; ``stages_ms`` adds up every pass.
