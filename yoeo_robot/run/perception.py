@@ -12,6 +12,7 @@ after perception alone.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -176,11 +177,10 @@ def merge_parts(
 
     ``mode`` ``best``: the highest-scoring estimate stands for it. ``consensus`` (needs
     ``pass_index``, the pass each estimate came from, and ``passes``, how many ran): the
-    estimate nearest the others (the
-    medoid by :func:`_box_distance`, from three estimates on) stands for it, and its score
-    is the mean over all passes of the pass's best score for it (0 where a pass missed it): a
-    part every pass finds, in agreeing poses, outranks one a single pass found. Sorted by
-    score, best first."""
+    estimate nearest the others (the medoid by :func:`_box_distance`, from three estimates
+    on) stands for it, and its score becomes the mean over all passes of the pass's best
+    score for it (0 where a pass missed it): a part every pass finds, in agreeing poses,
+    outranks one a single pass found. Sorted by score, best first."""
     if mode not in MERGE_MODES:
         raise InputError(f"unknown merge mode {mode!r} (known: {', '.join(MERGE_MODES)})")
     if mode == "consensus" and (pass_index is None or not passes):
@@ -204,8 +204,6 @@ def merge_parts(
             groups.append([i])
     if mode == "best":
         return [parts[g[0]] for g in groups]
-    from dataclasses import replace
-
     merged = []
     for group in groups:
         best_per_pass: dict[int, float] = {}
@@ -243,8 +241,6 @@ def predict_passes(
 
     The per-point outputs are those of the first pass; ``stages_ms`` adds up every pass.
     """
-    from dataclasses import replace
-
     seed = estimator.seed
     predictions = []
     try:
