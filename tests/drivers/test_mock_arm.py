@@ -142,6 +142,7 @@ def _sigint_at(clock: SimClock, t: float) -> None:
 
 
 def test_ctrl_c_during_execute_stops_then_raises_interrupted():
+    before = signal.getsignal(signal.SIGINT)  # Python's default, or ignored under nohup &
     clock = SimClock()
     arm = make_arm(clock=clock)
     traj = move(arm, [40, 0, 0, 0, 0, 0])
@@ -158,7 +159,7 @@ def test_ctrl_c_during_execute_stops_then_raises_interrupted():
     q, qd = arm.true_state()
     assert np.abs(qd).max() < np.deg2rad(0.05)
     assert abs(q[0] - traj.q[-1, 0]) > np.deg2rad(5)
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before  # the caller's handler is back
     arm.close()
 
 
