@@ -21,6 +21,7 @@ from yoeo_robot.errors import InputError
 from yoeo_robot.geometry import invert
 from yoeo_robot.parts import PartEstimate
 from yoeo_robot.perception.estimator import Prediction
+from yoeo_robot.perception.metrics import box_corners
 from yoeo_robot.planning.collision import ObjectBox
 
 __all__ = [
@@ -155,12 +156,8 @@ def _box_distance(a: PartEstimate, b: PartEstimate) -> float:
     """Symmetric corner distance of two boxes [m]: the mean distance from each box's corners
     to the other's nearest corner, both ways. Blind to the order of the corners, so boxes
     that differ only by a symmetry of the box (a turn of 180 deg about an axis) are at 0."""
-    signs = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])
-
-    def corners(p: PartEstimate) -> np.ndarray:
-        return np.asarray(p.t, float) + (signs * np.asarray(p.extents, float)) @ np.asarray(p.R).T
-
-    d = np.linalg.norm(corners(a)[:, None] - corners(b)[None], axis=-1)
+    ca, cb = (box_corners(p.R, p.t, p.extents) for p in (a, b))
+    d = np.linalg.norm(ca[:, None] - cb[None], axis=-1)
     return 0.5 * float(d.min(axis=0).mean() + d.min(axis=1).mean())
 
 
