@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -113,6 +115,34 @@ def test_a_handle_arch_is_refined_only_where_its_top_is_seen():
     legs = arch[np.abs(arch[:, 1]) > 0.09]  # only the legs are seen
     _, note = refine_part(handle, legs)
     assert not note.applied and "not seen" in note.reason
+
+
+def test_a_short_handle_arch_grows_down_to_its_legs_and_its_pivot_follows():
+    rng = np.random.default_rng(6)
+    R = np.column_stack([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    # a half-circle arch of radius 0.12 (centre line) over pivots at z = 0.24
+    angles = rng.uniform(0, np.pi, 800)
+    arch = np.column_stack([np.zeros(800), 0.13 * np.cos(angles), 0.24 + 0.12 * np.sin(angles)])
+    arch[:, 0] += 0.5
+    short = PartEstimate(
+        CLASS_IDS["hinge_handle"], 0.8, R, np.array([0.5, 0.0, 0.33]), 0.3,
+        np.array([0.26, 0.01, 0.08]), frame="base",
+    ).with_prior_joint()  # fmt: skip
+    refined, note = refine_part(short, arch)
+    top = refined.t[2] + refined.extents[2] / 2
+    assert note.applied and "grown" in note.reason
+    assert abs(top - 0.36) < 0.003  # the apex stays on the points
+    assert abs(refined.joint_origin[2] - 0.24) < 0.005  # the pivot line on the legs' ends
+    assert abs(refined.extents[2] - 0.12) < 0.006
+    # a taller estimate than the seen legs is kept: their ends may be hidden
+    tall = replace(short, t=np.array([0.5, 0.0, 0.29]), extents=np.array([0.26, 0.01, 0.16]))
+    refined, note = refine_part(tall.with_prior_joint(), arch)
+    assert note.applied and "grown" not in note.reason
+    assert abs(refined.extents[2] - 0.16) < 1e-9
+    # legs reaching far below the estimate are more likely the bucket's points: no growth
+    bucket = np.vstack([arch, arch[:50] - [0.0, 0.0, 0.2]])
+    refined, note = refine_part(short, bucket)
+    assert abs(refined.extents[2] - 0.08) < 1e-9
 
 
 def test_a_lid_gets_its_seen_size_so_its_hinge_lands_on_the_real_one():

@@ -64,6 +64,10 @@ FACE_BAND_M = 0.02
 APEX_SHARE = 0.15
 """The middle of a bucket handle's arch: this share of its length on either side of x = 0."""
 
+HANDLE_MAX_GROWTH = 0.5
+"""A bucket handle's arch grows down to its legs' lowest seen points by at most this share of
+its estimated height (lower points are more likely the bucket's than the legs')."""
+
 _FIXED_HANDLES = (CLASS_IDS["line_fixed_handle"], CLASS_IDS["round_fixed_handle"])
 _LEVEL_AXES = {CLASS_IDS["slider_drawer"]: 2}
 MAX_TURN_DEG = 25.0
@@ -280,6 +284,7 @@ def refine_part(
     local = (pts - t) @ R
     shift = np.zeros(3)
     spanned = np.zeros(3, dtype=bool)
+    grown = 0.0
     if cid in _FIXED_HANDLES:
         # the camera sees the handle's front (+z): its centre lies half a depth behind
         shift[:2] = np.median(local[:, :2], axis=0)
@@ -290,7 +295,16 @@ def refine_part(
         middle = np.abs(local[:, 0]) <= APEX_SHARE * 2.0 * half[0]
         if np.count_nonzero(middle) < 5:
             return part, Refinement(zero, False, "the top of the arch is not seen")
-        shift[2] = float(np.percentile(local[middle, 2], percentile)) - half[2]
+        top = float(np.percentile(local[middle, 2], percentile))
+        shift[2] = top - half[2]
+        # the pivots sit at the box's bottom, where the legs end: a box whose bottom stands
+        # above the legs' lowest seen points is too short, and a swing about its pivot line
+        # falls short of the angle asked for, so it grows down to them (never shorter: the
+        # legs' ends are often hidden in the ears they hang from)
+        low = float(np.percentile(local[:, 2], 100.0 - percentile))
+        grow = (top - low) - extents[2]
+        if 0.0 < grow <= HANDLE_MAX_GROWTH * extents[2]:
+            grown = grow
     else:
         for axis, kind in FACES[cid]:
             values = local[:, axis]
@@ -319,13 +333,18 @@ def refine_part(
         placed[2] = 0.0  # the front sits on a clear upright plane of the points
     if float(np.linalg.norm(placed)) > max_shift_m:
         return part, Refinement(shift, False, f"shift {np.linalg.norm(placed):.3f} m too large")
+    if grown:
+        # the apex stays where the points put it; the bottom (and the pivot line) goes down
+        shift[2] -= grown / 2.0
+        extents[2] += grown
     refined = replace(
         part, R=R, t=t + R @ shift, extents=extents, scale=float(np.linalg.norm(extents))
     )
     if part.joint_axis is not None and part.joint_type:
         # the joint keeps its place in the part's box: re-derive it from the class prior
         refined = replace(refined, joint_axis=None, joint_origin=None).with_prior_joint()
-    return refined, Refinement(shift, True, turn_deg=turn)
+    why = f"arch grown {grown * 100:.1f} cm down to its legs" if grown else ""
+    return refined, Refinement(shift, True, why, turn_deg=turn)
 
 
 def refine_parts(
