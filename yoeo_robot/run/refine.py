@@ -10,7 +10,8 @@ sit where the points put them; sizes and orientation stay as estimated. Two esti
   of the outermost ones (a high percentile alone would sit two noise sigmas outside it);
 - ``edge``: the rim of a seen face (a drawer's top edge): a high percentile along the axis
   (the points fill the face up to its rim); for a bucket handle, of the points around the
-  middle of the arch only;
+  middle of the arch only, and an arch shorter than its seen legs grows down to them (its
+  pivot line, the box's bottom, follows);
 - ``span``: both rims of a seen face (a lid's hinge and free edges): the low and high
   percentiles set the box's extent and centre along that axis, so the joint, placed on the
   box's rim by the class prior, lands on the real hinge.
