@@ -145,6 +145,28 @@ def test_a_short_handle_arch_grows_down_to_its_legs_and_its_pivot_follows():
     assert abs(refined.extents[2] - 0.08) < 1e-9
 
 
+def test_a_handle_hangs_from_level_pivots():
+    rng = np.random.default_rng(7)
+    level = np.column_stack([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    angles = rng.uniform(0, np.pi, 600)
+    arch = np.column_stack([np.zeros(600), 0.13 * np.cos(angles), 0.24 + 0.12 * np.sin(angles)])
+    arch[:, 0] += 0.5
+    up = np.array([0.0, 0.0, 1.0])
+    for tilt, turned in ((8.0, True), (40.0, False)):
+        R = rotation_about(np.array([1.0, 0.0, 0.0]), np.radians(tilt)) @ level
+        handle = PartEstimate(
+            CLASS_IDS["hinge_handle"], 0.8, R, np.array([0.5, 0.0, 0.30]), 0.3,
+            np.array([0.26, 0.01, 0.12]), frame="base",
+        ).with_prior_joint()  # fmt: skip
+        refined, note = refine_part(handle, arch, up=up)
+        assert note.applied
+        if turned:  # the pivot line (and the joint axis) made level, the arch kept upright-ish
+            assert abs(refined.R[:, 0] @ up) < 1e-9 and abs(refined.joint_axis @ up) < 1e-9
+            assert abs(note.turn_deg - tilt) < 1e-6
+        else:  # a turn beyond MAX_TURN_DEG means the estimate is not a tilted handle
+            assert np.allclose(refined.R, R)
+
+
 def test_a_lid_gets_its_seen_size_so_its_hinge_lands_on_the_real_one():
     rng = np.random.default_rng(5)
     # hinge along +y (base) at x = 0.45, free edge toward the arm (-x), top face up

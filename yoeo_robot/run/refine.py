@@ -24,7 +24,8 @@ Before the faces are placed, the box is turned so that the axis normal to its se
 (the ``face`` axis) is the normal of a plane fitted to the points of that face: a plane
 through thousands of points is good to a degree, the network's rotation to several, and a
 drawer is pulled along that normal. A drawer's pull axis is also made horizontal (normal to
-``up``): drawers slide level in furniture standing on the table.
+``up``): drawers slide level in furniture standing on the table; likewise a bucket handle's
+pivot line (its box x): a bucket on the table hangs its handle from level pivots.
 
 Frames: part and points in the same frame (the base frame in the run), metres. A shift
 larger than ``max_shift_m`` is not applied: then the points are more likely wrong than
@@ -281,6 +282,14 @@ def refine_part(
                 pts = lid @ R.T + t
         if front is not None:
             R = _lid_yaw(R, (pts - t) @ R, np.asarray(front, dtype=float))
+    if cid == CLASS_IDS["hinge_handle"] and up is not None:
+        # a bucket standing on the table hangs its handle from level pivots
+        u = np.asarray(up, dtype=float) / np.linalg.norm(up)
+        level = R[:, 0] - (R[:, 0] @ u) * u
+        if np.linalg.norm(level) > 1e-6:
+            level /= np.linalg.norm(level)
+            if float(np.degrees(np.arccos(np.clip(level @ R[:, 0], -1.0, 1.0)))) <= MAX_TURN_DEG:
+                R = _align(R, 0, level)
     turn = float(np.degrees(np.arccos(np.clip((np.trace(R0.T @ R) - 1.0) / 2.0, -1.0, 1.0))))
     local = (pts - t) @ R
     shift = np.zeros(3)
