@@ -5,8 +5,8 @@ name: hinge_lid
 description: Lift a hinge_lid 50 deg, pinching its free edge.
 target_class: hinge_lid
 grasp:
-  point: [0.0, 0.5, 0.0]        # middle of the free edge
-  offset_m: [0.0, -0.012, 0.0]  # 1.2 cm in from the edge
+  point: [0.0, 0.5, 0.5]        # middle of the free edge, on the top face
+  offset_m: [0.0, -0.012, -0.003]  # 1.2 cm in from the edge, 3 mm under the top face
   approach: [0.0, -1.0, 0.0]    # horizontally, toward the hinge
   closing: [0.0, 0.0, 1.0]      # fingers pinch the lid's thickness
 pre_grasp_m: 0.10
