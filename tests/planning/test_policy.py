@@ -99,3 +99,19 @@ def test_up_rule_raises_the_handle_whichever_way_it_rests():
     down_side = resolve_task_poses(task, [other], 0)
     assert down_side.motion.positions[-1, 2] > down_side.motion.positions[0, 2]
     assert np.sign(down_side.angle_rad) != np.sign(up.angle_rad)
+
+
+def test_a_lid_is_pinched_under_its_top_face_whatever_its_estimated_thickness():
+    task = load_task("hinge_lid", TASKS)
+    lid = example("hinge_lid").parts[0]
+    top = lid.t + lid.R[:, 2] * lid.extents[2] / 2.0
+    grasps = []
+    for thickness in (0.005, 0.02, 0.045):
+        extents = np.array([lid.extents[0], lid.extents[1], thickness])
+        thick = dataclasses.replace(lid, t=top - lid.R[:, 2] * thickness / 2.0, extents=extents)
+        grasp = resolve_task_poses(task, [thick], 0).grasp
+        local = thick.R.T @ (grasp[:3, 3] - top)
+        # 1.2 cm in from the free edge, 3 mm under the top face
+        np.testing.assert_allclose(local, [0.0, lid.extents[1] / 2.0 - 0.012, -0.003], atol=1e-12)
+        grasps.append(grasp)
+    np.testing.assert_allclose(grasps[0], grasps[2], atol=1e-12)
