@@ -280,3 +280,28 @@ def test_a_handle_is_found_standing_off_a_drawer_front():
     assert 0.1 < handle.extents[0] < 0.13
     # a bare panel has none
     assert panel_handle(drawer, panel) is None
+
+
+def test_a_round_lid_opens_toward_the_front():
+    rng = np.random.default_rng(8)
+    angle = rng.uniform(0, 2 * np.pi, 3000)
+    radius = 0.12 * np.sqrt(rng.uniform(0, 1, 3000))
+    t = np.array([0.45, -0.2, 0.40])
+    disc = np.column_stack(
+        [t[0] + radius * np.cos(angle), t[1] + radius * np.sin(angle), np.full(3000, 0.41)]
+    )
+    front = np.array([-1.0, 0.0, 0.0])  # toward the arm
+    # the network's hinge 40 deg round the lid from the back (its free edge, +y, off the front)
+    R = rotation_about(np.array([0.0, 0.0, 1.0]), np.radians(40.0)) @ np.column_stack(
+        [[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    )
+    lid = PartEstimate(
+        CLASS_IDS["hinge_lid"], 0.7, R, t, 0.34, np.array([0.24, 0.24, 0.02]), frame="base"
+    ).with_prior_joint()
+    refined, note = refine_part(lid, disc, up=np.array([0.0, 0.0, 1.0]), front=front)
+    assert note.applied
+    assert np.allclose(refined.R[:, 1], front, atol=1e-6)  # free edge toward the front
+    assert np.allclose(refined.R[:, 2], [0.0, 0.0, 1.0], atol=1e-6)
+    # the hinge at the back of the disc, along the lid's x
+    assert refined.joint_origin[0] > t[0] + 0.1
+    assert abs(abs(refined.joint_axis[1]) - 1.0) < 1e-6

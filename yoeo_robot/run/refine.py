@@ -18,7 +18,8 @@ sit where the points put them; sizes and orientation stay as estimated. Two esti
 
 Fixed handles move so that their centre sits behind the middle of their seen front. A lid
 is also turned in its plane onto the outline of its points, its free edge toward the front
-(the side the object is used from): that fixes which edge the hinge is on.
+(the side the object is used from): that fixes which edge the hinge is on. A round lid's
+outline shows no axes: its free edge is put straight toward the front.
 
 Before the faces are placed, the box is turned so that the axis normal to its seen face
 (the ``face`` axis) is the normal of a plane fitted to the points of that face: a plane
@@ -62,6 +63,10 @@ OUTLINE_GAIN = 1.15
 """A lid's box turns onto the smallest rectangle around its outline only when the rectangle
 along the estimated axes is this much larger: a near-square lid with rounded corners has a
 smallest rectangle at 45 deg that is only a little smaller, and its estimated axes stay."""
+ROUND_GAIN = 1.15
+"""An outline whose bounding rectangle grows by less than this over all angles is round
+(a circle or an ellipse: 1.0; a square: 2.0; a square whose corners are rounded with a
+radius of a third of its side: 1.3; of 0.42 of its side: 1.14)."""
 FACE_BAND_M = 0.02
 APEX_SHARE = 0.15
 """The middle of a bucket handle's arch: this share of its length on either side of x = 0."""
@@ -172,6 +177,17 @@ def _lid_patch(
     return slab[labels == int(np.argmax(votes))]
 
 
+def _is_round(xy: np.ndarray) -> bool:
+    """Whether an outline (M,2) is round: its bounding rectangle has about the same area at
+    every angle (a square's doubles at 45 deg, a circle's does not change)."""
+    areas = []
+    for angle in np.radians(np.arange(0.0, 90.0, 7.5)):
+        c, s = np.cos(angle), np.sin(angle)
+        turned = xy @ np.array([[c, -s], [s, c]])
+        areas.append(float(np.prod(np.ptp(turned, axis=0))))
+    return max(areas) <= ROUND_GAIN * min(areas)
+
+
 def _lid_yaw(R: np.ndarray, local: np.ndarray, front: np.ndarray) -> np.ndarray:
     """A lid's in-plane axes from its points: the sides of the smallest rectangle around them
     (seen along the lid's normal), the free edge (+y) toward ``front``. A lid's outline fixes
@@ -181,6 +197,15 @@ def _lid_yaw(R: np.ndarray, local: np.ndarray, front: np.ndarray) -> np.ndarray:
     from yoeo_robot.segmentation.cluster import min_area_rectangle
 
     if len(local) < 20:
+        return R
+    if _is_round(local[:, :2]):
+        # a round lid's outline shows no axes: its free edge is the side toward the front
+        z = R[:, 2]
+        toward = np.asarray(front, dtype=float) - (np.asarray(front, dtype=float) @ z) * z
+        if np.linalg.norm(toward) > 1e-6:
+            y = R[:, 1]
+            angle = float(np.arctan2(np.cross(y, toward) @ z, y @ toward))
+            return rotation_about(z, angle) @ R
         return R
     _, sides, angle = min_area_rectangle(local[:, :2])
     along_estimate = float(np.prod(np.ptp(local[:, :2], axis=0)))
