@@ -99,6 +99,15 @@ def test_a_fixed_handle_sits_behind_its_seen_front():
     assert np.allclose(refined.t, true_centre, atol=0.004)
 
 
+def _arch(rng: np.random.Generator, n: int) -> np.ndarray:
+    """``n`` points of a half-circle bucket-handle arch at x = 0.5 (base): half-width 0.13 m
+    along y, 0.12 m high over its pivots at z = 0.24, its top at z = 0.36."""
+    angles = rng.uniform(0, np.pi, n)
+    arch = np.column_stack([np.zeros(n), 0.13 * np.cos(angles), 0.24 + 0.12 * np.sin(angles)])
+    arch[:, 0] += 0.5
+    return arch
+
+
 def test_a_handle_arch_is_refined_only_where_its_top_is_seen():
     rng = np.random.default_rng(4)
     R = np.column_stack([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
@@ -107,9 +116,7 @@ def test_a_handle_arch_is_refined_only_where_its_top_is_seen():
         np.array([0.26, 0.01, 0.12]), frame="base",
     )  # fmt: skip
     # a half-circle arch of radius 0.12 over its pivots, its top at z = 0.36 + 0.01
-    angles = rng.uniform(0, np.pi, 600)
-    arch = np.column_stack([np.zeros(600), 0.13 * np.cos(angles), 0.24 + 0.12 * np.sin(angles)])
-    arch[:, 0] += 0.5
+    arch = _arch(rng, 600)
     refined, note = refine_part(handle, arch)
     assert note.applied and abs(refined.t[2] + 0.06 - 0.36) < 0.003
     legs = arch[np.abs(arch[:, 1]) > 0.09]  # only the legs are seen
@@ -121,9 +128,7 @@ def test_a_short_handle_arch_grows_down_to_its_legs_and_its_pivot_follows():
     rng = np.random.default_rng(6)
     R = np.column_stack([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
     # a half-circle arch of radius 0.12 (centre line) over pivots at z = 0.24
-    angles = rng.uniform(0, np.pi, 800)
-    arch = np.column_stack([np.zeros(800), 0.13 * np.cos(angles), 0.24 + 0.12 * np.sin(angles)])
-    arch[:, 0] += 0.5
+    arch = _arch(rng, 800)
     short = PartEstimate(
         CLASS_IDS["hinge_handle"], 0.8, R, np.array([0.5, 0.0, 0.33]), 0.3,
         np.array([0.26, 0.01, 0.08]), frame="base",
@@ -148,9 +153,7 @@ def test_a_short_handle_arch_grows_down_to_its_legs_and_its_pivot_follows():
 def test_a_handle_hangs_from_level_pivots():
     rng = np.random.default_rng(7)
     level = np.column_stack([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-    angles = rng.uniform(0, np.pi, 600)
-    arch = np.column_stack([np.zeros(600), 0.13 * np.cos(angles), 0.24 + 0.12 * np.sin(angles)])
-    arch[:, 0] += 0.5
+    arch = _arch(rng, 600)
     up = np.array([0.0, 0.0, 1.0])
     for tilt, turned in ((8.0, True), (40.0, False)):
         R = rotation_about(np.array([1.0, 0.0, 0.0]), np.radians(tilt)) @ level

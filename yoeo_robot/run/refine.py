@@ -105,6 +105,15 @@ class Refinement:
         }
 
 
+def _horizontal(v: np.ndarray, up: np.ndarray) -> np.ndarray | None:
+    """The unit vector along ``v`` with its component along ``up`` removed (None when ``v``
+    is vertical)."""
+    u = np.asarray(up, dtype=float) / np.linalg.norm(up)
+    level = v - (v @ u) * u
+    norm = float(np.linalg.norm(level))
+    return level / norm if norm > 1e-6 else None
+
+
 def _align(R: np.ndarray, axis: int, target: np.ndarray) -> np.ndarray:
     """``R`` turned by the smallest rotation that brings its column ``axis`` onto the unit
     vector ``target``."""
@@ -201,7 +210,7 @@ def _lid_yaw(R: np.ndarray, local: np.ndarray, front: np.ndarray) -> np.ndarray:
     if _is_round(local[:, :2]):
         # a round lid's outline shows no axes: its free edge is the side toward the front
         z = R[:, 2]
-        toward = np.asarray(front, dtype=float) - (np.asarray(front, dtype=float) @ z) * z
+        toward = front - (front @ z) * z
         if np.linalg.norm(toward) > 1e-6:
             y = R[:, 1]
             angle = float(np.arctan2(np.cross(y, toward) @ z, y @ toward))
@@ -291,10 +300,9 @@ def refine_part(
         if normal is not None:
             target = R @ normal
             if cid in _LEVEL_AXES and up is not None and _LEVEL_AXES[cid] == axis:
-                u = np.asarray(up, dtype=float) / np.linalg.norm(up)
-                level = target - (target @ u) * u
-                if np.linalg.norm(level) > 1e-6:
-                    target = level / np.linalg.norm(level)
+                level = _horizontal(target, up)
+                if level is not None:
+                    target = level
             angle = float(np.degrees(np.arccos(np.clip(target @ R[:, axis], -1.0, 1.0))))
             if angle <= MAX_TURN_DEG:
                 R = _align(R, axis, target)
@@ -309,10 +317,8 @@ def refine_part(
             R = _lid_yaw(R, (pts - t) @ R, np.asarray(front, dtype=float))
     if cid == CLASS_IDS["hinge_handle"] and up is not None:
         # a bucket standing on the table hangs its handle from level pivots
-        u = np.asarray(up, dtype=float) / np.linalg.norm(up)
-        level = R[:, 0] - (R[:, 0] @ u) * u
-        if np.linalg.norm(level) > 1e-6:
-            level /= np.linalg.norm(level)
+        level = _horizontal(R[:, 0], up)
+        if level is not None:
             if float(np.degrees(np.arccos(np.clip(level @ R[:, 0], -1.0, 1.0)))) <= MAX_TURN_DEG:
                 R = _align(R, 0, level)
     turn = float(np.degrees(np.arccos(np.clip((np.trace(R0.T @ R) - 1.0) / 2.0, -1.0, 1.0))))
