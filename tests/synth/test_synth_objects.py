@@ -244,3 +244,22 @@ def test_closed_probability_overrides_every_part(objects):
             obj.reset()
     assert counts[1.0][0] > 50 and counts[1.0][1] == counts[1.0][0]  # all closed
     assert counts[0.0][1] == 0  # none closed
+
+
+@pytest.mark.parametrize("style", ["bar", "box_bar", "bow"])
+@pytest.mark.parametrize("seed", range(5))
+def test_line_handles_stand_off_their_surface(style, seed):
+    """Every bar handle's grip stands 1.5-5 cm off the surface it is mounted on (z = 0),
+    with a gap behind it that fingers fit into: the middle of the bar has no material
+    between the surface and the grip."""
+    from yoeo_robot.synth.fixtures import line_handle_meshes
+
+    import trimesh
+
+    meshes, _ = line_handle_meshes(np.random.default_rng(seed), 0.3, style)
+    v = np.concatenate([trimesh.sample.sample_surface(m, 4000, seed=0)[0] for m in meshes])
+    assert min(m.vertices[:, 2].min() for m in meshes) == pytest.approx(0.0, abs=1e-6)
+    middle = v[np.abs(v[:, 0]) < 0.05]
+    assert len(middle) > 0
+    assert 0.015 <= middle[:, 2].max() <= 0.05
+    assert middle[:, 2].min() >= 0.01  # nothing but the grip in the middle

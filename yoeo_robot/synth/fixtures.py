@@ -125,11 +125,14 @@ def line_handle_meshes(
     if style == "bow":
         from scene_synthesizer import procedural_assets
 
-        depth = rng.uniform(0.02, 0.04)
+        # scene-synthesizer's ``height`` is how far the grip stands off the surface (its
+        # spine's depth), its ``depth`` the bar's cross-section
+        standoff = rng.uniform(0.02, 0.04)
+        thickness = rng.uniform(0.008, 0.016)
         asset = procedural_assets.HandleAsset(
             width=length_m,
-            height=rng.uniform(0.008, 0.016),
-            depth=depth,
+            height=standoff,
+            depth=thickness,
             straight_ratio=rng.uniform(0.3, 0.8),
             curvature_ratio=rng.uniform(0.3, 0.9),
             num_segments_curvature=6,
