@@ -256,6 +256,52 @@ def test_a_drawer_takes_its_frame_from_its_front_panel():
     assert np.allclose(flat.R, guess.R)
 
 
+def test_a_drawer_pulled_steeply_off_level_is_left_alone():
+    """A 'drawer' whose pull axis stays 40 deg from level once its points are fitted (a
+    tray's top seen from above, a door's edge) is no drawer standing on the table: it is
+    not snapped, so no handle is looked for on it and it is planned on last."""
+    rng = np.random.default_rng(9)
+    up, front = np.array([0.0, 0.0, 1.0]), np.array([-1.0, 0.0, 0.0])
+    steep = rotation_about([0.0, 1.0, 0.0], np.radians(40.0)) @ FACING  # z tipped up 40 deg
+    guess = _drawer(R=steep)
+    sheet = np.column_stack(
+        [rng.uniform(0.4, 0.6, 2000), rng.uniform(-0.2, 0.2, 2000), np.full(2000, 0.4)]
+    )
+    refined, note = refine_part(guess, sheet, up=up, front=front)
+    assert not note.applied and "40 deg from level" in note.reason and refined is guess
+    # the same estimate on an upright front panel is turned level and snapped
+    refined, note = refine_part(guess, _front_panel(rng, _drawer()), up=up, front=front)
+    assert note.applied and abs(refined.R[2, 2]) < 1e-6
+
+
+def test_a_drawer_front_is_found_among_a_proud_door_edge_and_its_handle():
+    """An oven's drawer: its points take in its handle and the strip of the door above it,
+    which stands 3 cm proud of the drawer's front. A plane through all of them is too thick
+    to be a panel; the plane through most of them is the front, and the network's box,
+    tipped face-up, is turned onto it."""
+    rng = np.random.default_rng(10)
+    n = 3000
+    front = np.column_stack(
+        [np.full(n, 0.5), rng.uniform(-0.4, 0.4, n), rng.uniform(0.04, 0.19, n)]
+    )
+    front[:, 0] += rng.normal(0, 0.002, n)
+    bar = np.column_stack(
+        [np.full(400, 0.47), rng.uniform(-0.15, 0.15, 400), rng.uniform(0.105, 0.125, 400)]
+    )
+    door = np.column_stack(
+        [np.full(900, 0.47), rng.uniform(-0.4, 0.4, 900), rng.uniform(0.2, 0.26, 900)]
+    )
+    points = np.vstack([front, bar, door])
+    up, facing = np.array([0.0, 0.0, 1.0]), np.array([-1.0, 0.0, 0.0])
+    face_up = rotation_about([0.0, 1.0, 0.0], np.radians(80.0)) @ FACING  # pull axis 80 deg up
+    guess = _drawer(R=face_up, t=(0.55, 0.0, -0.05), extents=(0.8, 0.15, 0.45))
+    refined, note = refine_part(guess, points, up=up, front=facing)
+    assert note.applied
+    assert np.allclose(refined.R[:, 2], [-1.0, 0.0, 0.0], atol=0.01)  # pulled toward the arm
+    face = refined.t + refined.R[:, 2] * refined.extents[2] / 2
+    assert abs(face[0] - 0.5) < 0.005  # on the drawer's front, not the door's
+
+
 def test_a_handle_is_found_standing_off_a_drawer_front():
     from yoeo_robot.run.refine import panel_handle
 

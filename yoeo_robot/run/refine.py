@@ -138,9 +138,11 @@ def _panel_frame(
     by a quarter keeps its width, height and depth); and a point on the plane. None when
     the points are no clear, roughly upright plane: then the estimate's axes stay."""
     centred = pts - pts.mean(axis=0)
-    inliers = np.ones(len(pts), dtype=bool)
+    inliers = _dominant_plane(centred)
+    if inliers is None:
+        return None
     normal = None
-    for _ in range(3):  # plane fit, then refits on the points near it
+    for _ in range(3):  # plane fit on the dominant plane's points, then refits near it
         fit = _plane(centred[inliers])
         if fit is None:
             return None
@@ -161,6 +163,32 @@ def _panel_frame(
     if len(set(nearest.tolist())) < 3:
         return frame, half, on_plane
     return frame, np.asarray(half, dtype=float)[nearest], on_plane
+
+
+def _dominant_plane(points: np.ndarray, hypotheses: int = 200) -> np.ndarray | None:
+    """Mask of the points (M,3) within a third of ``PANEL_BAND_M`` of the plane that holds most
+    of them (RANSAC over planes through three points, fixed seed), None when under 20 points. A
+    drawer's points are mostly its front, but the handle standing off it, a door's edge
+    proud of it or a strip of the side wall can make up a fifth: a plane fitted to all of
+    them is tilted or too thick, the plane through most of them is the front."""
+    if len(points) < 20:
+        return None
+    rng = np.random.default_rng(0)
+    triples = points[rng.integers(0, len(points), size=(hypotheses, 3))]
+    normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
+    norms = np.linalg.norm(normals, axis=1)
+    keep = norms > 1e-9
+    if not np.any(keep):
+        return None
+    normals = normals[keep] / norms[keep, None]
+    offsets = np.einsum("ij,ij->i", normals, triples[keep, 0])
+    scored = points if len(points) <= 2000 else points[rng.choice(len(points), 2000, False)]
+    # scored in a third of the band: a plane halfway between the front and a strip 3 cm
+    # proud of it would hold both within the full band
+    band = PANEL_BAND_M / 3.0
+    counts = (np.abs(scored @ normals.T - offsets) < band).sum(axis=0)
+    best = int(np.argmax(counts))
+    return np.abs(points @ normals[best] - offsets[best]) < band
 
 
 def _lid_patch(
@@ -307,6 +335,13 @@ def refine_part(
             if angle <= MAX_TURN_DEG:
                 R = _align(R, axis, target)
         break
+    if cid == CLASS_IDS["slider_drawer"] and up is not None:
+        u = np.asarray(up, dtype=float) / np.linalg.norm(up)
+        tilt = float(np.degrees(np.arcsin(min(1.0, abs(float(R[:, 2] @ u))))))
+        if tilt > MAX_TURN_DEG:
+            # drawers slide level: a pull axis this steep is not one (often a tray or a
+            # door's edge the network took for a front), and nothing is built on it
+            return part, Refinement(zero, False, f"pull axis {tilt:.0f} deg from level")
     if cid == CLASS_IDS["hinge_lid"]:
         top = _face(((pts - t) @ R)[:, 2], percentile)
         if context is not None:
