@@ -124,6 +124,27 @@ def test_a_handle_arch_is_refined_only_where_its_top_is_seen():
     assert not note.applied and "not seen" in note.reason
 
 
+def test_a_handle_arch_top_ignores_points_off_its_plane():
+    """Rim and wall points the network gave the handle lie off the arch's plane: when the
+    arch leans over the rim they stand beyond its top along the box's z, and the top (where
+    the grasp goes) would follow them."""
+    rng = np.random.default_rng(11)
+    R = np.column_stack([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    handle = PartEstimate(
+        CLASS_IDS["hinge_handle"], 0.8, R, np.array([0.5, 0.0, 0.30]), 0.3,
+        np.array([0.26, 0.01, 0.12]), frame="base",
+    )  # fmt: skip
+    rim = np.column_stack(
+        [
+            0.5 + rng.choice([-1.0, 1.0], 150) * rng.uniform(0.05, 0.12, 150),
+            rng.uniform(-0.03, 0.03, 150),
+            rng.uniform(0.36, 0.38, 150),
+        ]
+    )
+    refined, note = refine_part(handle, np.vstack([_arch(rng, 600), rim]))
+    assert note.applied and abs(refined.t[2] + 0.06 - 0.36) < 0.003
+
+
 def test_a_short_handle_arch_grows_down_to_its_legs_and_its_pivot_follows():
     rng = np.random.default_rng(6)
     R = np.column_stack([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])

@@ -71,6 +71,10 @@ FACE_BAND_M = 0.02
 APEX_SHARE = 0.15
 """The middle of a bucket handle's arch: this share of its length on either side of x = 0."""
 
+ARCH_BAND_M = 0.015
+"""A bucket handle's own points lie within this of the plane of its arch (the box's x-z
+plane) beyond half the bar's estimated thickness; the bucket's rim and wall points the network
+gives the handle lie further off it."""
 HANDLE_MAX_GROWTH = 0.5
 """A bucket handle's arch grows down to its legs' lowest seen points by at most this share of
 its estimated height (lower points are more likely the bucket's than the legs')."""
@@ -367,7 +371,10 @@ def refine_part(
         shift[2] = _face(local[:, 2], percentile) - half[2]
     elif cid == CLASS_IDS["hinge_handle"]:
         # the arch's top is where the grasp goes: only its own points show it (the legs of
-        # a tilted arch stand lower)
+        # a tilted arch stand lower), those in the arch's plane (rim and wall points the
+        # network gave the handle stand beyond the top along z when the arch leans over them)
+        in_plane = np.abs(local[:, 1]) <= half[1] + ARCH_BAND_M
+        local = local[in_plane]
         middle = np.abs(local[:, 0]) <= APEX_SHARE * 2.0 * half[0]
         if np.count_nonzero(middle) < 5:
             return part, Refinement(zero, False, "the top of the arch is not seen")
