@@ -252,9 +252,9 @@ def test_line_handles_stand_off_their_surface(style, seed):
     """Every bar handle's grip stands 1.5-5 cm off the surface it is mounted on (z = 0),
     with a gap behind it that fingers fit into: the middle of the bar has no material
     between the surface and the grip."""
-    from yoeo_robot.synth.fixtures import line_handle_meshes
-
     import trimesh
+
+    from yoeo_robot.synth.fixtures import line_handle_meshes
 
     meshes, _ = line_handle_meshes(np.random.default_rng(seed), 0.3, style)
     v = np.concatenate([trimesh.sample.sample_surface(m, 4000, seed=0)[0] for m in meshes])

@@ -24,9 +24,14 @@ outline shows no axes: its free edge is put straight toward the front.
 Before the faces are placed, the box is turned so that the axis normal to its seen face
 (the ``face`` axis) is the normal of a plane fitted to the points of that face: a plane
 through thousands of points is good to a degree, the network's rotation to several, and a
-drawer is pulled along that normal. A drawer's pull axis is also made horizontal (normal to
-``up``): drawers slide level in furniture standing on the table; likewise a bucket handle's
-pivot line (its box x): a bucket on the table hangs its handle from level pivots.
+drawer is pulled along that normal. A drawer's frame comes from the plane through most of
+its points (RANSAC, then least-squares refits): its handle, a door's edge proud of it or a
+strip of side wall would tilt or thicken a plane through all of them. A drawer's pull axis
+is also made horizontal (normal to ``up``): drawers slide level in furniture standing on the
+table, and one whose axis stays steeper than ``MAX_TURN_DEG`` is left unsnapped; likewise a
+bucket handle's pivot line (its box x): a bucket on the table hangs its handle from level
+pivots. A bucket handle's top and legs are read from its points in the arch's plane only
+(the network gives it rim and wall points too).
 
 Frames: part and points in the same frame (the base frame in the run), metres. A shift
 larger than ``max_shift_m`` is not applied: then the points are more likely wrong than
