@@ -158,3 +158,9 @@ def test_targets_by_score_then_nearest_the_workspace_centre():
     snapped = [True, False, True, True]
     order = target_candidates(task, parts, 3, np.array([0.6, 0.0, 0.6]), snapped=snapped)
     assert order == [0, 2, 1]
+    # a part fitted whole to its points (a bucket handle's arch) goes first, whatever its score
+    fitted = [False, False, True, False]
+    order = target_candidates(
+        task, parts, 3, np.array([0.6, 0.0, 0.6]), snapped=snapped, fitted=fitted
+    )
+    assert order == [2, 0, 1]

@@ -530,12 +530,19 @@ def _camera_parts(prediction: Any, view: np.ndarray) -> list[Any]:
 
 
 def _refine(
-    capture: Any, parts_base: list[Any], base_T_camera: np.ndarray, object_index: np.ndarray
+    capture: Any,
+    parts_base: list[Any],
+    base_T_camera: np.ndarray,
+    object_index: np.ndarray,
+    handle_index: np.ndarray | None = None,
 ):
     """Snap each part's grasped faces onto its own points (:mod:`yoeo_robot.run.refine`); a
     snapped drawer's handle found from the points standing off its front is added after the
-    parts (:func:`~yoeo_robot.run.refine.panel_handle`)."""
+    parts (:func:`~yoeo_robot.run.refine.panel_handle`), and so is a bucket handle's arch
+    fitted to all the object's points labelled as hinge_handle (``handle_index``, into the
+    capture; :mod:`yoeo_robot.run.arch`)."""
     from yoeo_robot.parts import CLASS_IDS
+    from yoeo_robot.run.arch import fit_arch
     from yoeo_robot.run.refine import Refinement, panel_handle, refine_parts
     from yoeo_robot.segmentation.tabletop import rigid_transform
 
@@ -566,7 +573,35 @@ def _refine(
                 handle_notes.append(
                     Refinement(np.zeros(3), True, f"found standing off the front of part {i}")
                 )
+    if handle_index is not None and len(handle_index):
+        handle_index = np.asarray(handle_index)
+        wanted = CLASS_IDS["hinge_handle"]
+        scores = [float(p.score) for p in parts_base if int(p.class_id) == wanted]
+        fit = fit_arch(
+            rigid_transform(base_T_camera, capture.points[handle_index]),
+            np.array([0.0, 0.0, 1.0]),
+            score=max(scores, default=1.0),
+        )
+        if fit.part is not None:
+            handles.append(replace(fit.part, point_index=handle_index[fit.inliers]))
+            handle_notes.append(
+                Refinement(
+                    np.zeros(3),
+                    True,
+                    f"arch fitted to {fit.on_curve} of {len(handle_index)} handle points",
+                    fitted=True,
+                )
+            )
     return refined + handles, notes + handle_notes
+
+
+def _labelled(view: np.ndarray, sem_label: np.ndarray, segmentation: Any, name: str):
+    """Indices (into the capture) of the object's view points labelled as class ``name``."""
+    from yoeo_robot.parts import CLASS_IDS
+
+    view = np.asarray(view)
+    on_object = np.isin(view, np.asarray(segmentation.object_index))
+    return view[on_object & (np.asarray(sem_label) == CLASS_IDS[name])]
 
 
 def facing_direction(position: np.ndarray, camera_position: np.ndarray) -> np.ndarray:
@@ -588,24 +623,27 @@ def target_candidates(
     centre: np.ndarray,
     score_step: float = 0.1,
     snapped: list[bool] | None = None,
+    fitted: list[bool] | None = None,
 ) -> list[int]:
-    """Indices of the parts of the task's class to plan on, in order: those whose box was
-    snapped onto their own points first (``snapped``, from the refinement: a box its points
-    contradict is the less trustworthy), then by score (in steps of ``score_step``, so that
-    near-equal scores do not decide), then nearest the workspace ``centre`` (base frame
-    [m]); at most ``limit``. Raises :class:`InputError` naming what was found when no part
-    fits."""
+    """Indices of the parts of the task's class to plan on, in order: those fitted whole to
+    their points first (``fitted``: a bucket handle's arch), then those whose box was snapped
+    onto their own points (``snapped``, from the refinement: a box its points contradict is
+    the less trustworthy), then by score (in steps of ``score_step``, so that near-equal
+    scores do not decide), then nearest the workspace ``centre`` (base frame [m]); at most
+    ``limit``. Raises :class:`InputError` naming what was found when no part fits."""
     from yoeo_robot.parts import CLASS_IDS
     from yoeo_robot.planning.policy import choose_target
 
     choose_target(task, parts)  # raises, naming what was found, when nothing fits
     wanted = CLASS_IDS[task.target_class]
 
-    def key(i: int) -> tuple[float, float, float]:
+    def key(i: int) -> tuple[float, float, float, float]:
         part = parts[i]
         score_bin = float(np.floor(float(part.score) / score_step + 1e-9))
         unsnapped = 0.0 if snapped is None or snapped[i] else 1.0
-        return unsnapped, -score_bin, float(np.linalg.norm(np.asarray(part.t) - centre))
+        unfitted = 0.0 if fitted is not None and fitted[i] else 1.0
+        distance = float(np.linalg.norm(np.asarray(part.t) - centre))
+        return unfitted, unsnapped, -score_bin, distance
 
     ranked = sorted((i for i, p in enumerate(parts) if int(p.class_id) == wanted), key=key)
     return ranked[:limit]
@@ -855,7 +893,13 @@ def run_once(
             refinements: list[Any] = []
             if config.perception.refine:
                 parts_base, refinements = _refine(
-                    capture, parts_base, res.base_T_camera, segmentation.object_index
+                    capture,
+                    parts_base,
+                    res.base_T_camera,
+                    segmentation.object_index,
+                    handle_index=_labelled(
+                        view, prediction.sem_label, segmentation, "hinge_handle"
+                    ),
                 )
                 camera_T_base = np.linalg.inv(res.base_T_camera)
                 parts_cam = [p.transformed(camera_T_base, "camera") for p in parts_base]
@@ -898,6 +942,7 @@ def run_once(
                 config.planning.max_targets,
                 config.segmentation.workspace.centre,
                 snapped=[r.applied for r in refinements] if refinements else None,
+                fitted=[r.fitted for r in refinements] if refinements else None,
             )
             box_for = None
             if config.planning.object_box:

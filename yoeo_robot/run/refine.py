@@ -98,18 +98,21 @@ than this is not the front."""
 @dataclass(frozen=True)
 class Refinement:
     """What :func:`refine_part` did: the turn [deg] and the shift (3,) [m, part axes]
-    applied, or why nothing was."""
+    applied, or why nothing was; ``fitted`` when the part was fitted whole to its points
+    (:mod:`yoeo_robot.run.arch`) rather than snapped."""
 
     shift_m: np.ndarray
     applied: bool
     reason: str = ""
     turn_deg: float = 0.0
+    fitted: bool = False
 
     def to_dict(self) -> dict:
         return {
             "shift_m": np.round(self.shift_m, 5).tolist(),
             "turn_deg": round(self.turn_deg, 3),
             "applied": self.applied,
+            "fitted": self.fitted,
             "reason": self.reason,
         }
 

@@ -1,0 +1,204 @@
+"""A bucket handle's arch fitted to the points labelled as handle: its plane, then the
+half-ellipse in that plane whose axes are the pivot line and its normal.
+
+The network's pose for a thin arch is often far off (it sees a few hundred points of a wire,
+and splits them into several instances, each with its own guess), while the arch's shape is
+plain in the points: a curve in one plane, symmetric about the middle of its pivot line,
+standing on it. A bucket on the table hangs its handle from level pivots, so the pivot line
+is the plane's horizontal direction; in the plane, the arch is an axis-aligned ellipse
+through both pivots, centred on the pivot line. Fitting it gives the pivot line (the joint)
+and the apex (the grasp) from every point of the arch at once, even where the network got
+the pose wrong, and the legs' hidden ends do not matter.
+
+Both fits are RANSAC (fixed seed) with a least-squares refit on the inliers. The fit is kept
+only when the arch is plainly seen: most points in the plane lie on the curve, the curve's
+points run over its top and down a leg to the pivots' level, and its size is a handle's.
+Otherwise nothing is returned and the network's estimates are used as before.
+
+Frames: points and the result in the base frame (``up`` the world's up), metres. The result
+is in the hinge_handle's box frame: x along the pivot line, z from it toward the apex, the
+pivot line on the box's bottom edge (the class prior's joint).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from yoeo_robot.parts import CLASS_IDS, PartEstimate
+
+__all__ = ["ArchFit", "fit_arch"]
+
+PLANE_BAND_M = 0.008
+"""A point within this of the arch's plane is in it (a flat strap stands up to 2.5 cm wide
+across it; its near face is what the camera sees)."""
+MAX_PLANE_TILT = 0.95
+"""|normal . up| of the arch's plane stays below this: a handle folded flat lies on the rim
+and its plane is not told from the rim's; a plane this level is not taken."""
+CURVE_BAND_M = 0.006
+"""A point within this of the fitted ellipse is on the arch."""
+MIN_ON_CURVE = 0.7
+"""Share of the in-plane points that must lie on the fitted curve."""
+SEMI_AXES_M = ((0.05, 0.40), (0.03, 0.40))
+"""Plausible half-width (pivot to middle) and height of an arch [m]."""
+HEIGHT_SPAN = (0.75, 1.3)
+"""The curve's points span this share of its height (from the pivots' level to the apex)."""
+MIN_POINTS = 40
+"""Fewer handle points than this are not fitted."""
+_SECTORS = 6
+"""The half-ellipse is cut into this many equal angular sectors (pivot to pivot)."""
+MIN_SECTORS = 4
+"""At least this many sectors, one of the outermost (a leg, down to the pivots' level) among
+them, hold three or more points of the curve; the ellipse's symmetry gives the other leg
+(the bucket often hides one)."""
+
+
+@dataclass(frozen=True)
+class ArchFit:
+    """What :func:`fit_arch` found: the part (None when the fit is not kept), the number of
+    points on the curve, why it was not kept, and the indices (into the points given) of the
+    points on the curve."""
+
+    part: PartEstimate | None
+    on_curve: int = 0
+    reason: str = ""
+    inliers: np.ndarray | None = None
+
+
+def _plane(points: np.ndarray, up: np.ndarray, rng: np.random.Generator, hypotheses: int):
+    """(normal, point on it) of the plane through most points that is not near level."""
+    n = len(points)
+    idx = rng.integers(0, n, size=(hypotheses, 3))
+    p0, p1, p2 = points[idx[:, 0]], points[idx[:, 1]], points[idx[:, 2]]
+    normals = np.cross(p1 - p0, p2 - p0)
+    norms = np.linalg.norm(normals, axis=1)
+    ok = norms > 1e-9
+    normals = normals[ok] / norms[ok, None]
+    p0 = p0[ok]
+    level = np.abs(normals @ up) <= MAX_PLANE_TILT
+    normals, p0 = normals[level], p0[level]
+    if len(normals) == 0:
+        return None
+    dist = np.abs(np.einsum("hk,nk->hn", normals, points) - np.sum(normals * p0, axis=1)[:, None])
+    best = int(np.argmax(np.count_nonzero(dist < PLANE_BAND_M, axis=1)))
+    normal, origin = normals[best], p0[best]
+    inliers = np.abs((points - origin) @ normal) < PLANE_BAND_M
+    if np.count_nonzero(inliers) >= 3:
+        centre = points[inliers].mean(axis=0)
+        _, vectors = np.linalg.eigh(np.cov((points[inliers] - centre).T))
+        refit = vectors[:, 0]
+        if abs(float(refit @ up)) <= MAX_PLANE_TILT:
+            normal = refit * (1.0 if float(refit @ normal) >= 0.0 else -1.0)
+            origin = centre
+    return normal, origin
+
+
+def _conics(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Axis-aligned ellipses ``(a0, b0, A, C)`` (K,4) through sample sets a, b (K,S) by
+    least squares on ``A a^2 + C b^2 + D a + E b + F = 0``; NaN rows where it is no ellipse."""
+    design = np.stack([a * a, b * b, a, b, np.ones_like(a)], axis=-1)  # (K,S,5)
+    scale = np.maximum(np.std(design, axis=1, keepdims=True), 1e-9)
+    scale[..., -1] = 1.0
+    _, _, vt = np.linalg.svd(design / scale, full_matrices=False)
+    coef = vt[:, -1, :] / scale[:, 0, :]
+    qa, qc, qd, qe, qf = coef.T
+    out = np.full((len(coef), 4), np.nan)
+    good = qa * qc > 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        a0 = -qd / (2 * qa)
+        b0 = -qe / (2 * qc)
+        k = qa * a0 * a0 + qc * b0 * b0 - qf
+        sa, sc = k / qa, k / qc
+    good &= (sa > 0) & (sc > 0)
+    out[good] = np.stack([a0, b0, np.sqrt(np.abs(sa)), np.sqrt(np.abs(sc))], axis=1)[good]
+    return out
+
+
+def _on_curve(a: np.ndarray, b: np.ndarray, conics: np.ndarray) -> np.ndarray:
+    """(K,N) mask of the points within CURVE_BAND_M of each ellipse's upper half."""
+    a0, b0, sa, sc = (conics[:, i : i + 1] for i in range(4))
+    radial = np.hypot((a[None] - a0) / sa, (b[None] - b0) / sc)
+    near = np.abs(radial - 1.0) * np.minimum(sa, sc) < CURVE_BAND_M
+    return near & (b[None] > b0 - CURVE_BAND_M)
+
+
+def fit_arch(
+    points: np.ndarray,
+    up: np.ndarray,
+    *,
+    score: float = 1.0,
+    seed: int = 0,
+    hypotheses: int = 300,
+) -> ArchFit:
+    """The bucket handle whose arch runs through ``points`` (M,3), those labelled as handle
+    (base frame), as a hinge_handle part with ``score`` (see the module docstring)."""
+    pts = np.asarray(points, dtype=float)
+    if len(pts) < MIN_POINTS:
+        return ArchFit(None, reason=f"{len(pts)} handle points (need {MIN_POINTS})")
+    up = np.asarray(up, dtype=float) / np.linalg.norm(up)
+    rng = np.random.default_rng(seed)
+    plane = _plane(pts, up, rng, hypotheses)
+    if plane is None:
+        return ArchFit(None, reason="no plane of the arch")
+    normal, origin = plane
+    along = np.cross(normal, up)
+    along /= np.linalg.norm(along)  # the pivot line: level, in the plane
+    height = np.cross(along, normal)
+    if float(height @ up) < 0.0:
+        height = -height  # from the pivots toward the apex: a resting handle's apex is higher
+    plane_index = np.flatnonzero(np.abs((pts - origin) @ normal) < PLANE_BAND_M)
+    in_plane = pts[plane_index]
+    if len(in_plane) < MIN_POINTS:
+        return ArchFit(None, reason=f"{len(in_plane)} points in the arch's plane")
+    a = (in_plane - origin) @ along
+    b = (in_plane - origin) @ height
+    samples = rng.integers(0, len(a), size=(hypotheses, 6))
+    conics = _conics(a[samples], b[samples])
+    (wa_lo, wa_hi), (h_lo, h_hi) = SEMI_AXES_M
+    sized = np.all(np.isfinite(conics), axis=1)
+    sized &= (conics[:, 2] > wa_lo) & (conics[:, 2] < wa_hi)
+    sized &= (conics[:, 3] > h_lo) & (conics[:, 3] < h_hi)
+    if not np.any(sized):
+        return ArchFit(None, reason="no arch-sized curve in the plane")
+    conics = conics[sized]
+    best = int(np.argmax(np.count_nonzero(_on_curve(a, b, conics), axis=1)))
+    conic = conics[best]
+    on = _on_curve(a, b, conic[None])[0]
+    if np.count_nonzero(on) < MIN_POINTS // 2:
+        return ArchFit(None, int(np.count_nonzero(on)), "too few points on any curve")
+    refit = _conics(a[on][None], b[on][None])[0]
+    if np.all(np.isfinite(refit)):
+        on_refit = _on_curve(a, b, refit[None])[0]
+        if np.count_nonzero(on_refit) >= np.count_nonzero(on):
+            conic, on = refit, on_refit
+    a0, b0, half_width, arch_height = (float(v) for v in conic)
+    n_on = int(np.count_nonzero(on))
+    share = n_on / len(a)
+    if share < MIN_ON_CURVE:
+        return ArchFit(None, n_on, f"{share:.0%} of the plane's points on the curve")
+    if not (wa_lo < half_width < wa_hi and h_lo < arch_height < h_hi):
+        return ArchFit(None, n_on, "the curve is not arch-sized")
+    da, db = a[on] - a0, b[on] - b0
+    span = float(db.max() - db.min()) / arch_height
+    if not HEIGHT_SPAN[0] <= span <= HEIGHT_SPAN[1]:
+        return ArchFit(None, n_on, f"the curve's points span {span:.2f} of its height")
+    angle = np.arctan2(db / arch_height, da / half_width)
+    counts = np.histogram(angle, bins=_SECTORS, range=(0.0, np.pi))[0]
+    if max(counts[0], counts[-1]) < 3 or np.count_nonzero(counts >= 3) < MIN_SECTORS:
+        return ArchFit(None, n_on, "the arch is not seen down a leg and over its top")
+    offsets = np.abs((in_plane[on] - origin) @ normal)
+    bar = float(np.clip(2.0 * np.percentile(offsets, 90), 0.004, 0.03))
+    pivot_mid = origin + a0 * along + b0 * height
+    R = np.stack([along, np.cross(height, along), height], axis=1)
+    extents = np.array([2.0 * half_width, bar, arch_height])
+    part = PartEstimate(
+        class_id=CLASS_IDS["hinge_handle"],
+        score=float(score),
+        R=R,
+        t=pivot_mid + height * arch_height / 2.0,
+        scale=float(np.linalg.norm(extents)),
+        extents=extents,
+        frame="base",
+    ).with_prior_joint()
+    return ArchFit(part, n_on, inliers=plane_index[on])
