@@ -897,9 +897,10 @@ def run_once(
                     parts_base,
                     res.base_T_camera,
                     segmentation.object_index,
-                    handle_index=_labelled(
-                        view, prediction.sem_label, segmentation, "hinge_handle"
-                    ),
+                    # the oracle's parts are the scene's own boxes: nothing to fit
+                    handle_index=None
+                    if config.perception.oracle
+                    else _labelled(view, prediction.sem_label, segmentation, "hinge_handle"),
                 )
                 camera_T_base = np.linalg.inv(res.base_T_camera)
                 parts_cam = [p.transformed(camera_T_base, "camera") for p in parts_base]
