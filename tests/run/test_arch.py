@@ -141,3 +141,20 @@ def test_points_in_a_plane_on_no_curve_are_declined_not_a_crash():
     )
     fit = fit_arch(sheet, UP)
     assert fit.part is None and fit.reason
+
+
+def test_the_arch_is_found_when_a_wall_patch_holds_more_points():
+    """The network gives the handle a patch of the bucket's wall with more points than the
+    arch: the plane through most points is the patch's, with no curve on it; the next
+    distinct plane is the arch's."""
+    rng = np.random.default_rng(14)
+    points, truth = _leaning_arch(rng, n=300, lean_deg=40.0)
+    patch = np.column_stack(
+        [rng.uniform(0.60, 0.75, 600), rng.uniform(-0.40, -0.30, 600), rng.uniform(0.1, 0.2, 600)]
+    )
+    patch[:, 1] = -0.35 + 0.5 * (patch[:, 0] - 0.6)  # an upright plane, off the arch's
+    both = np.vstack([points, patch])
+    assert fit_arch(both, UP, planes=1).part is None
+    fit = fit_arch(both, UP)
+    assert fit.part is not None, fit.reason
+    _check(fit.part, truth)

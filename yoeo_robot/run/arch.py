@@ -10,7 +10,10 @@ through both pivots, centred on the pivot line. Fitting it gives the pivot line 
 and the apex (the grasp) from every point of the arch at once, even where the network got
 the pose wrong, and the legs' hidden ends do not matter.
 
-Both fits are RANSAC (fixed seed) with a least-squares refit on the inliers. The fit is kept
+Both fits are RANSAC (fixed seed) with a least-squares refit on the inliers; the three
+distinct planes through most points are tried (the network also gives the handle patches of
+the bucket's wall, some holding more points than the arch), and the arch with most points
+on its curve is kept. The fit is kept
 only when the arch is plainly seen: most points in the plane lie on the curve, the curve's
 points run over its top and down a leg to the pivots' level, and its size is a handle's.
 Otherwise nothing is returned and the network's estimates are used as before.
@@ -44,6 +47,11 @@ SEMI_AXES_M = ((0.05, 0.40), (0.03, 0.40))
 """Plausible half-width (pivot to middle) and height of an arch [m]."""
 HEIGHT_SPAN = (0.75, 1.3)
 """The curve's points span this share of its height (from the pivots' level to the apex)."""
+PLANES = 3
+"""Distinct candidate planes tried, the one through most points first; the arch kept is the
+one with most points on its curve."""
+DISTINCT_OVERLAP = 0.5
+"""A candidate plane sharing more than this share of its points with one kept is not distinct."""
 MIN_POINTS = 40
 """Fewer handle points than this are not fitted."""
 _SECTORS = 6
@@ -66,8 +74,11 @@ class ArchFit:
     inliers: np.ndarray | None = None
 
 
-def _plane(points: np.ndarray, up: np.ndarray, rng: np.random.Generator, hypotheses: int):
-    """(normal, point on it) of the plane through most points that is not near level."""
+def _planes(
+    points: np.ndarray, up: np.ndarray, rng: np.random.Generator, hypotheses: int, count: int
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(normal, point on it) of up to ``count`` distinct planes that are not near level, the
+    one through most points first, each refitted by least squares on its inliers."""
     n = len(points)
     idx = rng.integers(0, n, size=(hypotheses, 3))
     p0, p1, p2 = points[idx[:, 0]], points[idx[:, 1]], points[idx[:, 2]]
@@ -79,19 +90,29 @@ def _plane(points: np.ndarray, up: np.ndarray, rng: np.random.Generator, hypothe
     level = np.abs(normals @ up) <= MAX_PLANE_TILT
     normals, p0 = normals[level], p0[level]
     if len(normals) == 0:
-        return None
+        return []
     dist = np.abs(np.einsum("hk,nk->hn", normals, points) - np.sum(normals * p0, axis=1)[:, None])
-    best = int(np.argmax(np.count_nonzero(dist < PLANE_BAND_M, axis=1)))
-    normal, origin = normals[best], p0[best]
-    inliers = np.abs((points - origin) @ normal) < PLANE_BAND_M
-    if np.count_nonzero(inliers) >= 3:
-        centre = points[inliers].mean(axis=0)
-        _, vectors = np.linalg.eigh(np.cov((points[inliers] - centre).T))
-        refit = vectors[:, 0]
-        if abs(float(refit @ up)) <= MAX_PLANE_TILT:
-            normal = refit * (1.0 if float(refit @ normal) >= 0.0 else -1.0)
-            origin = centre
-    return normal, origin
+    inlying = dist < PLANE_BAND_M
+    order = np.argsort(-np.count_nonzero(inlying, axis=1), kind="stable")
+    out: list[tuple[np.ndarray, np.ndarray]] = []
+    taken = np.zeros(n, dtype=bool)
+    for h in order:
+        if len(out) == count:
+            break
+        mask = inlying[h]
+        if np.count_nonzero(mask & taken) > DISTINCT_OVERLAP * np.count_nonzero(mask):
+            continue  # much the same points as a plane already kept
+        normal, origin = normals[h], p0[h]
+        if np.count_nonzero(mask) >= 3:
+            centre = points[mask].mean(axis=0)
+            _, vectors = np.linalg.eigh(np.cov((points[mask] - centre).T))
+            refit = vectors[:, 0]
+            if abs(float(refit @ up)) <= MAX_PLANE_TILT:
+                normal = refit * (1.0 if float(refit @ normal) >= 0.0 else -1.0)
+                origin = centre
+        out.append((normal, origin))
+        taken |= mask
+    return out
 
 
 def _conics(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -130,6 +151,7 @@ def fit_arch(
     score: float = 1.0,
     seed: int = 0,
     hypotheses: int = 300,
+    planes: int = PLANES,
 ) -> ArchFit:
     """The bucket handle whose arch runs through ``points`` (M,3), those labelled as handle
     (base frame), as a hinge_handle part with ``score`` (see the module docstring)."""
@@ -138,10 +160,24 @@ def fit_arch(
         return ArchFit(None, reason=f"{len(pts)} handle points (need {MIN_POINTS})")
     up = np.asarray(up, dtype=float) / np.linalg.norm(up)
     rng = np.random.default_rng(seed)
-    plane = _plane(pts, up, rng, hypotheses)
-    if plane is None:
+    found = _planes(pts, up, rng, hypotheses, planes)
+    if not found:
         return ArchFit(None, reason="no plane of the arch")
-    normal, origin = plane
+    fits = [_in_plane(pts, normal, origin, up, rng, hypotheses, score) for normal, origin in found]
+    kept = [f for f in fits if f.part is not None]
+    return max(kept, key=lambda f: f.on_curve) if kept else fits[0]
+
+
+def _in_plane(
+    pts: np.ndarray,
+    normal: np.ndarray,
+    origin: np.ndarray,
+    up: np.ndarray,
+    rng: np.random.Generator,
+    hypotheses: int,
+    score: float,
+) -> ArchFit:
+    """The arch in the plane through ``origin`` normal to ``normal`` (see :func:`fit_arch`)."""
     along = np.cross(normal, up)
     along /= np.linalg.norm(along)  # the pivot line: level, in the plane
     height = np.cross(along, normal)
