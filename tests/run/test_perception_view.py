@@ -164,3 +164,21 @@ def test_targets_by_score_then_nearest_the_workspace_centre():
         task, parts, 3, np.array([0.6, 0.0, 0.6]), snapped=snapped, fitted=fitted
     )
     assert order == [2, 0, 1]
+
+
+def test_the_arch_fit_is_offered_the_objects_handle_and_lid_points():
+    """A handle leaning toward the camera is often labelled as a lid: the arch fit gets both,
+    from the object's points only (the view also holds some of the table around it)."""
+    from types import SimpleNamespace
+
+    from yoeo_robot.parts import CLASS_IDS
+    from yoeo_robot.run.pipeline import ARCH_LABELS, _labelled
+
+    view = np.array([10, 11, 12, 13, 14, 15])
+    labels = np.array(
+        [CLASS_IDS[n] for n in ("hinge_handle", "hinge_lid", "background", "hinge_handle")]
+        + [CLASS_IDS["hinge_lid"], CLASS_IDS["slider_drawer"]]
+    )
+    segmentation = SimpleNamespace(object_index=np.array([10, 11, 12, 14, 15]))  # not 13
+    assert _labelled(view, labels, segmentation, ARCH_LABELS).tolist() == [10, 11, 14]
+    assert _labelled(view, labels, segmentation, ("hinge_handle",)).tolist() == [10]

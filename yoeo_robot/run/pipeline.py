@@ -539,8 +539,8 @@ def _refine(
     """Snap each part's grasped faces onto its own points (:mod:`yoeo_robot.run.refine`); a
     snapped drawer's handle found from the points standing off its front is added after the
     parts (:func:`~yoeo_robot.run.refine.panel_handle`), and so is a bucket handle's arch
-    fitted to all the object's points labelled as hinge_handle (``handle_index``, into the
-    capture; :mod:`yoeo_robot.run.arch`)."""
+    fitted to the object's points labelled as one of :data:`ARCH_LABELS` (``handle_index``,
+    into the capture; :mod:`yoeo_robot.run.arch`)."""
     from yoeo_robot.parts import CLASS_IDS
     from yoeo_robot.run.arch import fit_arch
     from yoeo_robot.run.refine import Refinement, panel_handle, refine_parts
@@ -588,20 +588,28 @@ def _refine(
                 Refinement(
                     np.zeros(3),
                     True,
-                    f"arch fitted to {fit.on_curve} of {len(handle_index)} handle points",
+                    f"arch fitted to {fit.on_curve} of the {len(handle_index)} points "
+                    "labelled handle or lid",
                     fitted=True,
                 )
             )
     return refined + handles, notes + handle_notes
 
 
-def _labelled(view: np.ndarray, sem_label: np.ndarray, segmentation: Any, name: str):
-    """Indices (into the capture) of the object's view points labelled as class ``name``."""
+ARCH_LABELS = ("hinge_handle", "hinge_lid")
+"""The classes whose points are offered to the bucket-handle arch fit: the network often
+takes a handle leaning toward the camera over the rim for a lid. The fit itself decides (a
+lid's points fill a surface: no thin curve holds most of them, and a closed lid is level)."""
+
+
+def _labelled(view: np.ndarray, sem_label: np.ndarray, segmentation: Any, names: tuple):
+    """Indices (into the capture) of the object's view points labelled as one of ``names``."""
     from yoeo_robot.parts import CLASS_IDS
 
     view = np.asarray(view)
     on_object = np.isin(view, np.asarray(segmentation.object_index))
-    return view[on_object & (np.asarray(sem_label) == CLASS_IDS[name])]
+    wanted = np.isin(np.asarray(sem_label), [CLASS_IDS[n] for n in names])
+    return view[on_object & wanted]
 
 
 def facing_direction(position: np.ndarray, camera_position: np.ndarray) -> np.ndarray:
@@ -900,7 +908,7 @@ def run_once(
                     # the oracle's parts are the scene's own boxes: nothing to fit
                     handle_index=None
                     if config.perception.oracle
-                    else _labelled(view, prediction.sem_label, segmentation, "hinge_handle"),
+                    else _labelled(view, prediction.sem_label, segmentation, ARCH_LABELS),
                 )
                 camera_T_base = np.linalg.inv(res.base_T_camera)
                 parts_cam = [p.transformed(camera_T_base, "camera") for p in parts_base]
