@@ -168,6 +168,55 @@ def fit_arch(
     return max(kept, key=lambda f: f.on_curve) if kept else fits[0]
 
 
+def _ransac_conic(
+    a: np.ndarray, b: np.ndarray, fitter, rng: np.random.Generator, hypotheses: int, size: int
+):
+    """(conic, on-curve mask) of the arch-sized ellipse through most in-plane points a, b by
+    RANSAC with ``fitter`` (samples (K,S) -> conics (K,4)) on ``size``-point samples and a
+    least-squares refit on the inliers, or the reason there is none."""
+    samples = rng.integers(0, len(a), size=(hypotheses, size))
+    conics = fitter(a[samples], b[samples])
+    (wa_lo, wa_hi), (h_lo, h_hi) = SEMI_AXES_M
+    sized = np.all(np.isfinite(conics), axis=1)
+    sized &= (conics[:, 2] > wa_lo) & (conics[:, 2] < wa_hi)
+    sized &= (conics[:, 3] > h_lo) & (conics[:, 3] < h_hi)
+    if not np.any(sized):
+        return "no arch-sized curve in the plane"
+    conics = conics[sized]
+    best = int(np.argmax(np.count_nonzero(_on_curve(a, b, conics), axis=1)))
+    conic = conics[best]
+    on = _on_curve(a, b, conic[None])[0]
+    if np.count_nonzero(on) < MIN_POINTS // 2:
+        return "too few points on any curve"
+    refit = fitter(a[on][None], b[on][None])[0]
+    if np.all(np.isfinite(refit)):
+        on_refit = _on_curve(a, b, refit[None])[0]
+        if np.count_nonzero(on_refit) >= np.count_nonzero(on):
+            conic, on = refit, on_refit
+    return conic, on
+
+
+def _rejected(conic: np.ndarray, on: np.ndarray, a: np.ndarray, b: np.ndarray) -> str:
+    """Why the ellipse ``conic`` with on-curve mask ``on`` is not a plainly seen arch ("" when
+    it is)."""
+    a0, b0, half_width, arch_height = (float(v) for v in conic)
+    (wa_lo, wa_hi), (h_lo, h_hi) = SEMI_AXES_M
+    share = int(np.count_nonzero(on)) / len(a)
+    if share < MIN_ON_CURVE:
+        return f"{share:.0%} of the plane's points on the curve"
+    if not (wa_lo < half_width < wa_hi and h_lo < arch_height < h_hi):
+        return "the curve is not arch-sized"
+    da, db = a[on] - a0, b[on] - b0
+    span = float(db.max() - db.min()) / arch_height
+    if not HEIGHT_SPAN[0] <= span <= HEIGHT_SPAN[1]:
+        return f"the curve's points span {span:.2f} of its height"
+    angle = np.arctan2(db / arch_height, da / half_width)
+    counts = np.histogram(angle, bins=_SECTORS, range=(0.0, np.pi))[0]
+    if max(counts[0], counts[-1]) < 3 or np.count_nonzero(counts >= 3) < MIN_SECTORS:
+        return "the arch is not seen down a leg and over its top"
+    return ""
+
+
 def _in_plane(
     pts: np.ndarray,
     normal: np.ndarray,
@@ -189,40 +238,20 @@ def _in_plane(
         return ArchFit(None, reason=f"{len(in_plane)} points in the arch's plane")
     a = (in_plane - origin) @ along
     b = (in_plane - origin) @ height
-    samples = rng.integers(0, len(a), size=(hypotheses, 6))
-    conics = _conics(a[samples], b[samples])
-    (wa_lo, wa_hi), (h_lo, h_hi) = SEMI_AXES_M
-    sized = np.all(np.isfinite(conics), axis=1)
-    sized &= (conics[:, 2] > wa_lo) & (conics[:, 2] < wa_hi)
-    sized &= (conics[:, 3] > h_lo) & (conics[:, 3] < h_hi)
-    if not np.any(sized):
-        return ArchFit(None, reason="no arch-sized curve in the plane")
-    conics = conics[sized]
-    best = int(np.argmax(np.count_nonzero(_on_curve(a, b, conics), axis=1)))
-    conic = conics[best]
-    on = _on_curve(a, b, conic[None])[0]
-    if np.count_nonzero(on) < MIN_POINTS // 2:
-        return ArchFit(None, int(np.count_nonzero(on)), "too few points on any curve")
-    refit = _conics(a[on][None], b[on][None])[0]
-    if np.all(np.isfinite(refit)):
-        on_refit = _on_curve(a, b, refit[None])[0]
-        if np.count_nonzero(on_refit) >= np.count_nonzero(on):
-            conic, on = refit, on_refit
+    found = _ransac_conic(a, b, _conics, rng, hypotheses, 6)
+    if isinstance(found, str):
+        return ArchFit(None, reason=found)
+    conic, on = found
+    why = _rejected(conic, on, a, b)
+    if why:
+        return ArchFit(None, int(np.count_nonzero(on)), why)
+    # a plane through a strip of an arch folded nearly flat can hold an arch-like curve; the
+    # plane through the curve's own points then shows the arch lying level
+    on_pts = in_plane[on]
+    _, vectors = np.linalg.eigh(np.cov((on_pts - on_pts.mean(axis=0)).T))
+    if abs(float(vectors[:, 0] @ up)) > MAX_PLANE_TILT:
+        return ArchFit(None, int(np.count_nonzero(on)), "the arch lies nearly level")
     a0, b0, half_width, arch_height = (float(v) for v in conic)
-    n_on = int(np.count_nonzero(on))
-    share = n_on / len(a)
-    if share < MIN_ON_CURVE:
-        return ArchFit(None, n_on, f"{share:.0%} of the plane's points on the curve")
-    if not (wa_lo < half_width < wa_hi and h_lo < arch_height < h_hi):
-        return ArchFit(None, n_on, "the curve is not arch-sized")
-    da, db = a[on] - a0, b[on] - b0
-    span = float(db.max() - db.min()) / arch_height
-    if not HEIGHT_SPAN[0] <= span <= HEIGHT_SPAN[1]:
-        return ArchFit(None, n_on, f"the curve's points span {span:.2f} of its height")
-    angle = np.arctan2(db / arch_height, da / half_width)
-    counts = np.histogram(angle, bins=_SECTORS, range=(0.0, np.pi))[0]
-    if max(counts[0], counts[-1]) < 3 or np.count_nonzero(counts >= 3) < MIN_SECTORS:
-        return ArchFit(None, n_on, "the arch is not seen down a leg and over its top")
     offsets = np.abs((in_plane[on] - origin) @ normal)
     bar = float(np.clip(2.0 * np.percentile(offsets, 90), 0.004, 0.03))
     pivot_mid = origin + a0 * along + b0 * height
@@ -237,4 +266,4 @@ def _in_plane(
         extents=extents,
         frame="base",
     ).with_prior_joint()
-    return ArchFit(part, n_on, inliers=plane_index[on])
+    return ArchFit(part, int(np.count_nonzero(on)), inliers=plane_index[on])
