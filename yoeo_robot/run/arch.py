@@ -1,5 +1,6 @@
-"""A bucket handle's arch fitted to the points labelled as handle: its plane, then the
-half-ellipse in that plane whose axes are the pivot line and its normal.
+"""A bucket handle's arch fitted to the points the network labelled as handle (or as lid, a
+handle leaning toward the camera often reads as one): its plane, then the half-ellipse in
+that plane whose axes are the pivot line and its normal.
 
 The network's pose for a thin arch is often far off (it sees a few hundred points of a wire,
 and splits them into several instances, each with its own guess), while the arch's shape is
@@ -13,10 +14,10 @@ the pose wrong, and the legs' hidden ends do not matter.
 Both fits are RANSAC (fixed seed) with a least-squares refit on the inliers; the three
 distinct planes through most points are tried (the network also gives the handle patches of
 the bucket's wall, some holding more points than the arch), and the arch with most points
-on its curve is kept. The fit is kept
-only when the arch is plainly seen: most points in the plane lie on the curve, the curve's
-points run over its top and down a leg to the pivots' level, and its size is a handle's.
-Otherwise nothing is returned and the network's estimates are used as before.
+on its curve is kept. It is kept only when the arch is plainly seen: most points in the plane
+lie on the curve, the curve's points run over its top and down a leg to the pivots' level,
+its size is a handle's, and the plane through its own points is not level (a handle folded
+over the rim). Otherwise nothing is returned and the network's estimates are used as before.
 
 Frames: points and the result in the base frame (``up`` the world's up), metres. The result
 is in the hinge_handle's box frame: x along the pivot line, z from it toward the apex, the
