@@ -182,3 +182,17 @@ def test_the_arch_fit_is_offered_the_objects_handle_and_lid_points():
     segmentation = SimpleNamespace(object_index=np.array([10, 11, 12, 14, 15]))  # not 13
     assert _labelled(view, labels, segmentation, ARCH_LABELS).tolist() == [10, 11, 14]
     assert _labelled(view, labels, segmentation, ("hinge_handle",)).tolist() == [10]
+
+
+def test_the_run_report_says_how_each_part_was_found():
+    from yoeo_robot.run.pipeline import _found_by
+    from yoeo_robot.run.refine import Refinement
+
+    z = np.zeros(3)
+    assert _found_by(Refinement(z, True, "arch fitted to 90 of 120 points", fitted=True)) == (
+        "arch fit"
+    )
+    assert _found_by(Refinement(z, True, "found standing off the front of part 2")) == (
+        "drawer front"
+    )
+    assert _found_by(Refinement(z, False, "shift 0.2 m too large")) == "network"

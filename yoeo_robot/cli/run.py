@@ -85,9 +85,11 @@ def print_summary(report: dict[str, Any]) -> None:
         target = (report.get("target") or {}).get("index")
         for p in parts:
             mark = " <- target" if p["index"] == target else ""
+            found = p.get("found_by", "network")
+            how = "" if found == "network" else f" ({found})"
             table.add_row(
                 str(p["index"]),
-                p["class_name"] + mark,
+                p["class_name"] + how + mark,
                 f"{p['score']:.2f}",
                 _fmt(p["position_m"]),
                 _fmt(p["extents_m"]),

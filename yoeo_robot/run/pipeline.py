@@ -612,6 +612,15 @@ def _labelled(view: np.ndarray, sem_label: np.ndarray, segmentation: Any, names:
     return view[on_object & wanted]
 
 
+def _found_by(note: Any) -> str:
+    """``"network"``, or the step after it that found the part (:func:`_refine`)."""
+    if getattr(note, "fitted", False):
+        return "arch fit"
+    if note.reason.startswith("found standing off"):
+        return "drawer front"
+    return "network"
+
+
 def facing_direction(position: np.ndarray, camera_position: np.ndarray) -> np.ndarray:
     """The horizontal unit direction (base frame) from ``position`` toward the arm and the
     camera (the bisector of the two): the side an object on the table is used from."""
@@ -939,6 +948,9 @@ def run_once(
                     "score": round(float(p.score), 4),
                     "position_m": np.round(np.asarray(p.t, float), 4).tolist(),
                     "extents_m": np.round(np.asarray(p.extents, float), 4).tolist(),
+                    # how the part was found beyond the network: an arch fitted whole, or a
+                    # drawer's handle found standing off its front
+                    "found_by": _found_by(refinements[i]) if i < len(refinements) else "network",
                 }
                 for i, p in enumerate(parts_base)
             ]
