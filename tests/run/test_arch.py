@@ -112,10 +112,11 @@ def test_a_handle_folded_flat_on_the_rim_is_left_to_the_network():
     assert fit.part is None
 
 
-def test_the_bundled_bucket_view_is_left_to_the_network_its_legs_being_hidden():
-    """The rendered sample view (depth noise, a handle leaning 27 deg): the bucket hides the
-    lower part of both legs, so the curve's points span under two thirds of its height and
-    an ellipse through them puts the pivots 10 cm too low. The fit declines."""
+def test_the_bundled_bucket_view_gives_its_arch():
+    """The rendered sample view (depth noise, a handle leaning 27 deg, the bucket hiding the
+    lower part of both legs): apex and pivot line from the labelled points. The ellipse
+    through an arch seen without its legs' ends comes out a little tall (its pivots low), so
+    the swing about it reaches at least the angle asked for."""
     import json
     from importlib import resources
 
@@ -128,8 +129,16 @@ def test_the_bundled_bucket_view_is_left_to_the_network_its_legs_being_hidden():
     Rw, tw = world_T_camera[:3, :3], world_T_camera[:3, 3]
     points = scene.points[scene.semantic == CLASS_IDS["hinge_handle"]] @ Rw.T + tw
     fit = fit_arch(points, UP)
-    assert fit.part is None and "span" in fit.reason
-    assert fit.on_curve > 0.7 * len(points)  # the curve itself was found
+    assert fit.part is not None, fit.reason
+    apex = Rw @ (scene.part_t[0] + scene.part_R[0][:, 2] * scene.part_size[0][2] / 2) + tw
+    truth = {
+        "axis": Rw @ scene.joint_axis[0],
+        "pivot_mid": Rw @ scene.joint_origin[0] + tw,
+        "apex": apex,
+    }
+    _check(fit.part, truth, apex_m=0.012, pivot_m=0.04, axis_deg=2.0)
+    height = float(scene.part_size[0][2])
+    assert height <= fit.part.extents[2] <= 1.2 * height
 
 
 def test_points_in_a_plane_on_no_curve_are_declined_not_a_crash():

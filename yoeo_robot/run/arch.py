@@ -42,12 +42,16 @@ MAX_PLANE_TILT = 0.95
 and its plane is not told from the rim's; a plane this level is not taken."""
 CURVE_BAND_M = 0.006
 """A point within this of the fitted ellipse is on the arch."""
-MIN_ON_CURVE = 0.7
+MIN_ON_CURVE = 0.6
 """Share of the in-plane points that must lie on the fitted curve."""
 SEMI_AXES_M = ((0.05, 0.40), (0.03, 0.40))
 """Plausible half-width (pivot to middle) and height of an arch [m]."""
 HEIGHT_SPAN = (0.75, 1.3)
 """The curve's points span this share of its height (from the pivots' level to the apex)."""
+MAX_ASPECT = 1.3
+"""An arch stands at most this many times its half-width tall (a bucket's bail is about a
+half circle, a basket's handle at most a little taller): a free ellipse through the top and
+one leg of an arch is otherwise often drawn far taller than the arch, its pivots far below."""
 PLANES = 3
 """Distinct candidate planes tried, the one through most points first; the arch kept is the
 one with most points on its curve."""
@@ -181,6 +185,7 @@ def _ransac_conic(
     sized = np.all(np.isfinite(conics), axis=1)
     sized &= (conics[:, 2] > wa_lo) & (conics[:, 2] < wa_hi)
     sized &= (conics[:, 3] > h_lo) & (conics[:, 3] < h_hi)
+    sized &= conics[:, 3] <= MAX_ASPECT * conics[:, 2]
     if not np.any(sized):
         return "no arch-sized curve in the plane"
     conics = conics[sized]
