@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
+import pytest
 from scipy.spatial import cKDTree
 
 from yoeo_robot.capture.base import Capture
@@ -196,3 +199,37 @@ def test_the_run_report_says_how_each_part_was_found():
         "drawer front"
     )
     assert _found_by(Refinement(z, False, "shift 0.2 m too large")) == "network"
+
+
+def test_a_handle_its_points_contradict_yields_to_one_found_off_the_drawer_front():
+    """A fixed handle whose refinement was refused keeps a quarter of its score, below the
+    handle found standing off the drawer's front (half the drawer's score): the planner
+    (``find_handle``, by score) pulls the trusted one."""
+    from yoeo_robot.parts import CLASS_IDS, PartEstimate
+    from yoeo_robot.planning.policy import find_handle
+    from yoeo_robot.planning.task import load_task
+    from yoeo_robot.run.pipeline import demote_unsnapped_handles
+    from yoeo_robot.run.refine import Refinement
+
+    R = np.column_stack([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])  # faces -x
+    drawer = PartEstimate(
+        CLASS_IDS["slider_drawer"], 0.8, R, np.array([0.6, 0.0, 0.3]), 0.5,
+        np.array([0.4, 0.15, 0.35]), frame="base",
+    ).with_prior_joint()  # fmt: skip
+    handle = PartEstimate(
+        CLASS_IDS["line_fixed_handle"], 0.7, R, np.array([0.41, 0.05, 0.3]), 0.2,
+        np.array([0.15, 0.02, 0.03]), frame="base",
+    )  # fmt: skip
+    found = replace(handle, t=np.array([0.41, 0.0, 0.3]), score=0.5 * drawer.score)
+    z = np.zeros(3)
+    notes = [
+        Refinement(z, True),
+        Refinement(z, False, "shift 0.166 m too large"),
+        Refinement(z, True, "found standing off the front of part 0"),
+    ]
+    task = load_task("drawer")
+    parts = [drawer, handle, found]
+    assert find_handle(task, parts, 0) == 1  # by score alone: the contradicted one
+    demoted = demote_unsnapped_handles(parts, notes)
+    assert demoted[1].score == pytest.approx(0.25 * 0.7) and demoted[2] is found
+    assert find_handle(task, demoted, 0) == 2

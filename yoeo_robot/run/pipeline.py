@@ -564,6 +564,7 @@ def _refine(
         )
         refined += got
         notes += note
+    refined = demote_unsnapped_handles(refined, notes)
     handles, handle_notes = [], []
     for i, (part, note) in enumerate(zip(refined, notes, strict=True)):
         if int(part.class_id) == CLASS_IDS["slider_drawer"] and note.applied:
@@ -596,10 +597,28 @@ def _refine(
     return refined + handles, notes + handle_notes
 
 
+UNSNAPPED_HANDLE_SCORE = 0.25
+"""A fixed handle whose box its own points contradict (its refinement not applied) keeps this
+share of its score, so the planner pulls a trusted handle first."""
 ARCH_LABELS = ("hinge_handle", "hinge_lid")
 """The classes whose points are offered to the bucket-handle arch fit: the network often
 takes a handle leaning toward the camera over the rim for a lid. The fit itself decides (a
 lid's points fill a surface: no thin curve holds most of them, and a closed lid is level)."""
+
+
+def demote_unsnapped_handles(parts: list[Any], notes: list[Any]) -> list[Any]:
+    """The parts with every fixed handle whose box its own points contradicted (its
+    refinement not applied) down to :data:`UNSNAPPED_HANDLE_SCORE` of its score: a handle
+    found standing off a drawer's front (half the drawer's score) is the better one to pull."""
+    from yoeo_robot.parts import CLASS_IDS
+
+    fixed = (CLASS_IDS["line_fixed_handle"], CLASS_IDS["round_fixed_handle"])
+    return [
+        replace(part, score=UNSNAPPED_HANDLE_SCORE * float(part.score))
+        if int(part.class_id) in fixed and not note.applied
+        else part
+        for part, note in zip(parts, notes, strict=True)
+    ]
 
 
 def _labelled(view: np.ndarray, sem_label: np.ndarray, segmentation: Any, names: tuple):
