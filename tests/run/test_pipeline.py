@@ -330,3 +330,42 @@ def test_rerun_without_its_extra_is_a_clear_setup_error(tmp_path, sim_calibratio
     )
     outcome = run_task(config)
     _fails(outcome, "setup", 3, "rerun-sdk", "yoeo-robot[viz]")
+
+
+def test_an_internal_error_still_finishes_the_record_and_a_batch_goes_on(
+    tmp_path, sim_calibration, monkeypatch
+):
+    """A bug in one stage (here: segmentation raising a plain ValueError on the second trial)
+    fails that run with a one-line error naming it, keeps the traceback and the result in
+    its record, and the batch of trials goes on to the next scene."""
+    from yoeo_robot.run import pipeline
+    from yoeo_robot.run.trials import run_trials
+
+    real = pipeline._segment
+    calls = {"n": 0}
+
+    def flaky(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise ValueError("a bug in segmentation")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(pipeline, "_segment", flaky)
+    config = _config(
+        tmp_path,
+        task="drawer",
+        source="sim:0",
+        mode="mock",
+        calibration=str(sim_calibration),
+        perception=PerceptionConfig(oracle=True),
+    )
+    summary = run_trials(config, 3, 0)
+    assert summary["trials"] == 3 and summary["successes"] == 2
+    bad = [r for r in summary["runs"] if r["status"] != "ok"]
+    assert len(bad) == 1 and bad[0]["source"] == "sim:1"
+    assert "internal error in stage segment: ValueError: a bug in segmentation" in bad[0]["error"]
+    run_dir = Path(bad[0]["run_dir"])
+    result = _result(run_dir)
+    assert result["internal_error"] is True and result["exit_code"] == 1
+    assert result["stopped_at"] == "segment" and "traceback" in result["files"]
+    assert "ValueError: a bug in segmentation" in (run_dir / "traceback.txt").read_text()

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import os
 import time
+import traceback
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
@@ -597,6 +598,8 @@ def _refine(
     return refined + handles, notes + handle_notes
 
 
+TRACEBACK_FILE = "traceback.txt"
+"""Where a run that hit an internal error (a bug) keeps its traceback."""
 UNSNAPPED_HANDLE_SCORE = 0.25
 """A fixed handle whose box its own points contradict (its refinement not applied) keeps this
 share of its score, so the planner pulls a trusted handle first."""
@@ -866,8 +869,10 @@ def run_once(
     """One pass through the stages (see the module docstring) into ``record``.
 
     ``confirm(prompt)`` asks the user before a real arm moves (None: no terminal to ask
-    on, so a real arm is refused unless ``config.assume_yes``). Never raises a project
-    error: the outcome carries it (``KeyboardInterrupt`` becomes ``interrupted``).
+    on, so a real arm is refused unless ``config.assume_yes``). Never raises: the outcome
+    carries the error (``KeyboardInterrupt`` becomes ``interrupted``; any other exception, a
+    bug, a runtime failure naming it, its traceback kept in the record's ``traceback.txt``),
+    and the record is finished either way.
     """
     stages = StageTimer(record)
     report: dict[str, Any] = {
@@ -1065,6 +1070,15 @@ def run_once(
         error = Interrupted("interrupted; nothing further was sent to the arm")
     except YoeoError as exc:
         error = exc
+    except Exception as exc:  # a bug: the record keeps what it had, and the traceback
+        trace = record.path(TRACEBACK_FILE)
+        trace.write_text(traceback.format_exc(), encoding="utf-8")
+        record.note_file("traceback", trace)
+        error = RuntimeFailure(
+            f"internal error in stage {stages.current}: {type(exc).__name__}: {exc} "
+            f"(traceback in {trace})"
+        )
+        report["internal_error"] = True
     finally:
         close_arm(arm, record)
     stopped_at = stages.current if error is not None else None
