@@ -173,6 +173,18 @@ def fit_arch(
     return max(kept, key=lambda f: f.on_curve) if kept else fits[0]
 
 
+def _sized(conics: np.ndarray) -> np.ndarray:
+    """(K,) mask of the ellipses (K,4) of an arch's size and shape (:data:`SEMI_AXES_M`,
+    :data:`MAX_ASPECT`)."""
+    (wa_lo, wa_hi), (h_lo, h_hi) = SEMI_AXES_M
+    with np.errstate(invalid="ignore"):
+        sized = np.all(np.isfinite(conics), axis=1)
+        sized &= (conics[:, 2] > wa_lo) & (conics[:, 2] < wa_hi)
+        sized &= (conics[:, 3] > h_lo) & (conics[:, 3] < h_hi)
+        sized &= conics[:, 3] <= MAX_ASPECT * conics[:, 2]
+    return sized
+
+
 def _ransac_conic(
     a: np.ndarray, b: np.ndarray, fitter, rng: np.random.Generator, hypotheses: int, size: int
 ):
@@ -181,11 +193,7 @@ def _ransac_conic(
     least-squares refit on the inliers, or the reason there is none."""
     samples = rng.integers(0, len(a), size=(hypotheses, size))
     conics = fitter(a[samples], b[samples])
-    (wa_lo, wa_hi), (h_lo, h_hi) = SEMI_AXES_M
-    sized = np.all(np.isfinite(conics), axis=1)
-    sized &= (conics[:, 2] > wa_lo) & (conics[:, 2] < wa_hi)
-    sized &= (conics[:, 3] > h_lo) & (conics[:, 3] < h_hi)
-    sized &= conics[:, 3] <= MAX_ASPECT * conics[:, 2]
+    sized = _sized(conics)
     if not np.any(sized):
         return "no arch-sized curve in the plane"
     conics = conics[sized]
@@ -195,7 +203,7 @@ def _ransac_conic(
     if np.count_nonzero(on) < MIN_POINTS // 2:
         return "too few points on any curve"
     refit = fitter(a[on][None], b[on][None])[0]
-    if np.all(np.isfinite(refit)):
+    if _sized(refit[None])[0]:  # the refit keeps to an arch's size and shape too
         on_refit = _on_curve(a, b, refit[None])[0]
         if np.count_nonzero(on_refit) >= np.count_nonzero(on):
             conic, on = refit, on_refit
