@@ -188,17 +188,15 @@ def test_the_arch_fit_is_offered_the_objects_handle_and_lid_points():
 
 
 def test_the_run_report_says_how_each_part_was_found():
-    from yoeo_robot.run.pipeline import _found_by
     from yoeo_robot.run.refine import Refinement
 
     z = np.zeros(3)
-    assert _found_by(Refinement(z, True, "arch fitted to 90 of 120 points", fitted=True)) == (
-        "arch fit"
-    )
-    assert _found_by(Refinement(z, True, "found standing off the front of part 2")) == (
-        "drawer front"
-    )
-    assert _found_by(Refinement(z, False, "shift 0.2 m too large")) == "network"
+    arch = Refinement(z, True, "arch fitted to 90 of 120 points", found_by="arch fit")
+    front = Refinement(z, True, "found standing off the front of part 2", found_by="drawer front")
+    snapped = Refinement(z, False, "shift 0.2 m too large")
+    assert [r.found_by for r in (arch, front, snapped)] == ["arch fit", "drawer front", "network"]
+    assert arch.fitted and not front.fitted and not snapped.fitted  # only an arch goes first
+    assert arch.to_dict()["found_by"] == "arch fit" and arch.to_dict()["fitted"] is True
 
 
 def test_a_handle_its_points_contradict_yields_to_one_found_off_the_drawer_front():

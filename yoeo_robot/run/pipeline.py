@@ -573,7 +573,12 @@ def _refine(
             if handle is not None:
                 handles.append(handle)
                 handle_notes.append(
-                    Refinement(np.zeros(3), True, f"found standing off the front of part {i}")
+                    Refinement(
+                        np.zeros(3),
+                        True,
+                        f"found standing off the front of part {i}",
+                        found_by="drawer front",
+                    )
                 )
     if handle_index is not None and len(handle_index):
         handle_index = np.asarray(handle_index)
@@ -592,7 +597,7 @@ def _refine(
                     True,
                     f"arch fitted to {fit.on_curve} of the {len(handle_index)} points "
                     "labelled handle or lid",
-                    fitted=True,
+                    found_by="arch fit",
                 )
             )
     return refined + handles, notes + handle_notes
@@ -632,15 +637,6 @@ def _labelled(view: np.ndarray, sem_label: np.ndarray, segmentation: Any, names:
     on_object = np.isin(view, np.asarray(segmentation.object_index))
     wanted = np.isin(np.asarray(sem_label), [CLASS_IDS[n] for n in names])
     return view[on_object & wanted]
-
-
-def _found_by(note: Any) -> str:
-    """``"network"``, or the step after it that found the part (:func:`_refine`)."""
-    if getattr(note, "fitted", False):
-        return "arch fit"
-    if note.reason.startswith("found standing off"):
-        return "drawer front"
-    return "network"
 
 
 def facing_direction(position: np.ndarray, camera_position: np.ndarray) -> np.ndarray:
@@ -710,10 +706,7 @@ def collision_box(
     from yoeo_robot.segmentation import object_box_from_points
     from yoeo_robot.segmentation.tabletop import rigid_transform
 
-    on_object = np.zeros(capture.num_points, dtype=bool)
-    on_object[segmentation.object_index] = True
-    view = np.asarray(view)
-    body = view[on_object[view] & (np.asarray(sem_label) == 0)]
+    body = _labelled(view, sem_label, segmentation, ("background",))
     points = rigid_transform(base_T_camera, capture.points[body])
     for part in exclude:
         local = (points - np.asarray(part.t)) @ np.asarray(part.R)
@@ -972,9 +965,7 @@ def run_once(
                     "score": round(float(p.score), 4),
                     "position_m": np.round(np.asarray(p.t, float), 4).tolist(),
                     "extents_m": np.round(np.asarray(p.extents, float), 4).tolist(),
-                    # how the part was found beyond the network: an arch fitted whole, or a
-                    # drawer's handle found standing off its front
-                    "found_by": _found_by(refinements[i]) if i < len(refinements) else "network",
+                    "found_by": refinements[i].found_by if refinements else "network",
                 }
                 for i, p in enumerate(parts_base)
             ]

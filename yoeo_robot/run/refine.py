@@ -98,14 +98,21 @@ than this is not the front."""
 @dataclass(frozen=True)
 class Refinement:
     """What :func:`refine_part` did: the turn [deg] and the shift (3,) [m, part axes]
-    applied, or why nothing was; ``fitted`` when the part was fitted whole to its points
-    (:mod:`yoeo_robot.run.arch`) rather than snapped."""
+    applied, or why nothing was; ``found_by`` what found the part: ``"network"``, or a step
+    after it that added it (``"arch fit"``: fitted whole to its points,
+    :mod:`yoeo_robot.run.arch`; ``"drawer front"``: standing off a drawer's front,
+    :func:`panel_handle`)."""
 
     shift_m: np.ndarray
     applied: bool
     reason: str = ""
     turn_deg: float = 0.0
-    fitted: bool = False
+    found_by: str = "network"
+
+    @property
+    def fitted(self) -> bool:
+        """The part was fitted whole to its points rather than snapped."""
+        return self.found_by == "arch fit"
 
     def to_dict(self) -> dict:
         return {
@@ -113,6 +120,7 @@ class Refinement:
             "turn_deg": round(self.turn_deg, 3),
             "applied": self.applied,
             "fitted": self.fitted,
+            "found_by": self.found_by,
             "reason": self.reason,
         }
 
