@@ -185,14 +185,12 @@ def _sized(conics: np.ndarray) -> np.ndarray:
     return sized
 
 
-def _ransac_conic(
-    a: np.ndarray, b: np.ndarray, fitter, rng: np.random.Generator, hypotheses: int, size: int
-):
+def _ransac_conic(a: np.ndarray, b: np.ndarray, rng: np.random.Generator, hypotheses: int):
     """(conic, on-curve mask) of the arch-sized ellipse through most in-plane points a, b by
-    RANSAC with ``fitter`` (samples (K,S) -> conics (K,4)) on ``size``-point samples and a
-    least-squares refit on the inliers, or the reason there is none."""
-    samples = rng.integers(0, len(a), size=(hypotheses, size))
-    conics = fitter(a[samples], b[samples])
+    RANSAC (:func:`_conics` on 6-point samples) and a least-squares refit on the inliers, or
+    the reason there is none."""
+    samples = rng.integers(0, len(a), size=(hypotheses, 6))
+    conics = _conics(a[samples], b[samples])
     sized = _sized(conics)
     if not np.any(sized):
         return "no arch-sized curve in the plane"
@@ -202,7 +200,7 @@ def _ransac_conic(
     on = _on_curve(a, b, conic[None])[0]
     if np.count_nonzero(on) < MIN_POINTS // 2:
         return "too few points on any curve"
-    refit = fitter(a[on][None], b[on][None])[0]
+    refit = _conics(a[on][None], b[on][None])[0]
     if _sized(refit[None])[0]:  # the refit keeps to an arch's size and shape too
         on_refit = _on_curve(a, b, refit[None])[0]
         if np.count_nonzero(on_refit) >= np.count_nonzero(on):
@@ -212,14 +210,11 @@ def _ransac_conic(
 
 def _rejected(conic: np.ndarray, on: np.ndarray, a: np.ndarray, b: np.ndarray) -> str:
     """Why the ellipse ``conic`` with on-curve mask ``on`` is not a plainly seen arch ("" when
-    it is)."""
+    it is); its size and shape are already an arch's (:func:`_ransac_conic`)."""
     a0, b0, half_width, arch_height = (float(v) for v in conic)
-    (wa_lo, wa_hi), (h_lo, h_hi) = SEMI_AXES_M
     share = int(np.count_nonzero(on)) / len(a)
     if share < MIN_ON_CURVE:
         return f"{share:.0%} of the plane's points on the curve"
-    if not (wa_lo < half_width < wa_hi and h_lo < arch_height < h_hi):
-        return "the curve is not arch-sized"
     da, db = a[on] - a0, b[on] - b0
     span = float(db.max() - db.min()) / arch_height
     if not HEIGHT_SPAN[0] <= span <= HEIGHT_SPAN[1]:
@@ -252,7 +247,7 @@ def _in_plane(
         return ArchFit(None, reason=f"{len(in_plane)} points in the arch's plane")
     a = (in_plane - origin) @ along
     b = (in_plane - origin) @ height
-    found = _ransac_conic(a, b, _conics, rng, hypotheses, 6)
+    found = _ransac_conic(a, b, rng, hypotheses)
     if isinstance(found, str):
         return ArchFit(None, reason=found)
     conic, on = found
