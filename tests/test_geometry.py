@@ -47,3 +47,16 @@ def test_first_outside_box_names_the_first_point_and_face():
     points = np.vstack([inside, [[0.0, 0.0, -0.001], [0.9, 0.0, 0.5]]])
     assert first_outside_box(points, lo, hi) == (2, "z = -0.001 m < 0.000 m")
     assert first_outside_box(points, lo, hi, tol=0.01) == (3, "x = 0.900 m > 0.850 m")
+
+
+def test_plane_hypotheses_lie_on_the_plane_of_their_triples_and_skip_degenerate_ones():
+    from yoeo_robot.geometry import plane_hypotheses
+
+    rng = np.random.default_rng(0)
+    flat = np.column_stack([rng.uniform(-1, 1, 50), rng.uniform(-1, 1, 50), np.full(50, 0.3)])
+    normals, anchors = plane_hypotheses(flat, rng, 40)
+    assert len(normals) > 30  # a few triples repeat a point and are dropped
+    assert np.allclose(np.abs(normals[:, 2]), 1.0) and np.allclose(anchors[:, 2], 0.3)
+    same = np.zeros((5, 3))
+    normals, anchors = plane_hypotheses(same, rng, 10)
+    assert normals.shape == (0, 3) and anchors.shape == (0, 3)

@@ -12,6 +12,7 @@ __all__ = [
     "first_outside_box",
     "invert",
     "make_T",
+    "plane_hypotheses",
     "rotation_about",
     "rotation_angle_rad",
     "transform_points",
@@ -93,3 +94,15 @@ def first_outside_box(
         if p > b + tol:
             return k, f"{axis} = {p:.3f} m > {b:.3f} m"
     raise AssertionError("unreachable")
+
+
+def plane_hypotheses(
+    points: np.ndarray, rng: np.random.Generator, count: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """RANSAC plane hypotheses through ``count`` random triples of ``points`` (N,3): the unit
+    normals (K,3) and a point on each plane (K,3) of the K triples that are not degenerate."""
+    triples = points[rng.integers(0, len(points), size=(count, 3))]
+    normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
+    norms = np.linalg.norm(normals, axis=1)
+    keep = norms > 1e-9
+    return normals[keep] / norms[keep, None], triples[keep, 0]

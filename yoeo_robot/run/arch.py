@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from yoeo_robot.geometry import plane_hypotheses
 from yoeo_robot.parts import CLASS_IDS, PartEstimate
 
 __all__ = ["ArchFit", "fit_arch"]
@@ -85,13 +86,7 @@ def _planes(
     """(normal, point on it) of up to ``count`` distinct planes that are not near level, the
     one through most points first, each refitted by least squares on its inliers."""
     n = len(points)
-    idx = rng.integers(0, n, size=(hypotheses, 3))
-    p0, p1, p2 = points[idx[:, 0]], points[idx[:, 1]], points[idx[:, 2]]
-    normals = np.cross(p1 - p0, p2 - p0)
-    norms = np.linalg.norm(normals, axis=1)
-    ok = norms > 1e-9
-    normals = normals[ok] / norms[ok, None]
-    p0 = p0[ok]
+    normals, p0 = plane_hypotheses(points, rng, hypotheses)
     level = np.abs(normals @ up) <= MAX_PLANE_TILT
     normals, p0 = normals[level], p0[level]
     if len(normals) == 0:

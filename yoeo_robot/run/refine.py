@@ -44,6 +44,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from yoeo_robot.geometry import plane_hypotheses
 from yoeo_robot.parts import CLASS_IDS, PartEstimate
 
 __all__ = ["FACES", "Refinement", "refine_part", "refine_parts"]
@@ -194,14 +195,10 @@ def _dominant_plane(points: np.ndarray, hypotheses: int = 200) -> np.ndarray | N
     if len(points) < 20:
         return None
     rng = np.random.default_rng(0)
-    triples = points[rng.integers(0, len(points), size=(hypotheses, 3))]
-    normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
-    norms = np.linalg.norm(normals, axis=1)
-    keep = norms > 1e-9
-    if not np.any(keep):
+    normals, anchors = plane_hypotheses(points, rng, hypotheses)
+    if len(normals) == 0:
         return None
-    normals = normals[keep] / norms[keep, None]
-    offsets = np.einsum("ij,ij->i", normals, triples[keep, 0])
+    offsets = np.einsum("ij,ij->i", normals, anchors)
     scored = points if len(points) <= 2000 else points[rng.choice(len(points), 2000, False)]
     # scored in a third of the band: a plane halfway between the front and a strip 3 cm
     # proud of it would hold both within the full band
