@@ -188,6 +188,25 @@ def test_class_prior_shifts_the_labels_toward_its_class(trained, scenes):
         est.predict(obj, class_prior={drawer: float("nan")})
 
 
+def test_points_outside_the_part_mask_are_context_only(trained, scenes):
+    scene = scenes[0]
+    est = Estimator(trained, device="cpu", num_points=1024)
+    plain = est.predict(scene.points)
+    # the points of every part but the first (and the background) may not be a part's
+    first = int(scene.instance[scene.instance >= 0].min())
+    mask = scene.instance == first
+    masked = est.predict(scene.points, part_mask=mask)
+    assert np.all(masked.sem_label[~mask] == 0)
+    assert np.array_equal(masked.sem_label[mask], plain.sem_label[mask])
+    assert masked.parts and len(masked.parts) <= len(plain.parts)
+    for part in masked.parts:
+        assert np.all(mask[part.point_index])
+    # the per-point outputs other than the label are the network's, unmasked
+    assert np.allclose(masked.offsets, plain.offsets) and np.allclose(masked.npcs, plain.npcs)
+    with pytest.raises(InputError, match=r"part_mask has shape \(5,\)"):
+        est.predict(scene.points, part_mask=np.ones(5, bool))
+
+
 def test_no_visible_part_gives_an_empty_list_and_says_so(trained):
     import copy
 

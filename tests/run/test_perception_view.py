@@ -167,6 +167,12 @@ def test_targets_by_score_then_nearest_the_workspace_centre():
         task, parts, 3, np.array([0.6, 0.0, 0.6]), snapped=snapped, fitted=fitted
     )
     assert order == [2, 0, 1]
+    # a last resort (a drawer front fitted to the drawer points) comes after all others
+    last = [False, False, True, False]
+    order = target_candidates(
+        task, parts, 3, np.array([0.6, 0.0, 0.6]), snapped=snapped, fitted=fitted, last=last
+    )
+    assert order == [0, 1, 2]
 
 
 def test_the_arch_fit_is_offered_the_objects_handle_and_lid_points():

@@ -114,12 +114,13 @@ def test_the_network_path_with_an_untrained_model(tmp_path, tiny_model, monkeypa
     from yoeo_robot.parts import CLASS_IDS
     from yoeo_robot.perception.estimator import Estimator
 
-    priors = []
+    priors, masks = [], []
     predict = Estimator.predict
 
-    def predict_and_note(self, points, colors=None, class_prior=None):
+    def predict_and_note(self, points, colors=None, class_prior=None, part_mask=None):
         priors.append(class_prior)
-        return predict(self, points, colors, class_prior=class_prior)
+        masks.append((len(points), part_mask))
+        return predict(self, points, colors, class_prior=class_prior, part_mask=part_mask)
 
     monkeypatch.setattr(Estimator, "predict", predict_and_note)
     import yoeo_robot.run.perception as run_perception
@@ -151,6 +152,14 @@ def test_the_network_path_with_an_untrained_model(tmp_path, tiny_model, monkeypa
     # every pass favours the task's target class by the configured log-odds
     assert priors == [{CLASS_IDS["slider_drawer"]: 0.5}] * PerceptionConfig().passes
     assert modes == [("best", PerceptionConfig().passes)]  # the configured merge, all passes
+    # the table points the view takes in are context only: never a part's
+    segmented = np.load(outcome.run_dir / "segmentation.npz")["object_index"]
+    view = np.load(outcome.run_dir / "predictions.npz")["view_index"]
+    on_object = np.isin(view, segmented)
+    assert 0 < np.count_nonzero(on_object) < len(view)
+    for n, mask in masks:
+        assert n == len(view) and np.array_equal(mask, on_object)
+    assert not np.any(np.load(outcome.run_dir / "predictions.npz")["sem_label"][~on_object])
     if outcome.status != "ok":
         assert report["stopped_at"] in ("target", "plan") and report["exit_code"] in (3, 4)
 

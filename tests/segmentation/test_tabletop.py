@@ -78,8 +78,29 @@ def test_finds_table_object_and_box():
     assert abs(box.extents[2] - 0.25) < 0.012
     yaw = np.degrees(np.arctan2(box.base_T_box[1, 0], box.base_T_box[0, 0])) % 90.0
     assert abs(yaw - 30.0) < 2.0
-    outside = [c.centroid_base for c in seg.clusters if not c.in_workspace]
+    outside = [c.centre_base for c in seg.clusters if not c.in_workspace]
     assert any(np.allclose(c[:2], (1.05, 0.3), atol=0.05) for c in outside)  # the distractor
+
+
+def test_an_object_is_where_its_footprint_is_not_where_its_points_crowd():
+    # a deep cabinet seen from its front: the front face holds most of the points, and
+    # their mean lies beyond the workspace box's edge (y < -0.3) while the cabinet's middle
+    # stands inside it
+    rng = np.random.default_rng(5)
+    table = _plane(rng, (-0.2, 1.2), (-0.8, 0.6), 0.0, 30000)
+    front = _box_faces(rng, (0.6, -0.1, 0.0), (0.4, 0.6, 0.5), 0.0, n=8000, faces=("front",))
+    rest = _box_faces(rng, (0.6, -0.1, 0.0), (0.4, 0.6, 0.5), 0.0, n=1000, faces=("top",))
+    cloud = np.concatenate([table, front, rest]) + rng.normal(0.0, 0.002, (39000, 3))
+    assert cloud[30000:, 1].mean() < -0.3
+    config = SegmentationConfig(
+        workspace=WorkspaceBox(min_m=(0.2, -0.3, -0.1), max_m=(1.0, 0.5, 1.0))
+    )
+    seg = segment_tabletop(
+        transform_points(invert(BASE_T_CAMERA), cloud), BASE_T_CAMERA, config, rng=rng
+    )
+    assert len(seg.object_index) > 8000
+    (cluster,) = [c for c in seg.clusters if c.in_workspace]
+    assert np.allclose(cluster.centre_base[:2], (0.6, -0.1), atol=0.05)
 
 
 def test_no_object_in_the_workspace_names_what_is_outside():

@@ -293,14 +293,21 @@ class Estimator:
         return bias
 
     def predict(
-        self, points: Any, colors: Any = None, class_prior: dict[int, float] | None = None
+        self,
+        points: Any,
+        colors: Any = None,
+        class_prior: dict[int, float] | None = None,
+        part_mask: Any = None,
     ) -> Prediction:
         """Parts and per-point outputs for one object cloud (N,3) in the camera frame [m].
 
         ``colors`` (N,3) uint8 or float in [0,1] is used when the model was trained with
         colours (grey otherwise). ``class_prior`` maps class ids (1..9) to log-odds added
         to their semantic logits before the arg-max: what the caller knows the object
-        holds (a task names its target class). Raises :class:`InputError` on bad input.
+        holds (a task names its target class). ``part_mask`` (N,) bool marks the points
+        that may belong to a part: the others (the table and anything else around the object
+        that the network is shown as context, as in training) are labelled background before
+        clustering, so no part is built on them. Raises :class:`InputError` on bad input.
         """
         import torch
         from scipy.spatial import cKDTree
@@ -310,6 +317,13 @@ class Estimator:
         from yoeo_robot.perception.postprocess import run_postprocess
 
         pts, cols = check_points(points, colors)
+        if part_mask is not None:
+            part_mask = np.asarray(part_mask, dtype=bool)
+            if part_mask.shape != (len(pts),):
+                raise InputError(
+                    f"part_mask has shape {part_mask.shape}, expected ({len(pts)},)",
+                    key="part_mask",
+                )
         bias = self._class_bias(class_prior)
         n = len(pts)
         stages = dict.fromkeys(STAGES, 0.0)
@@ -353,12 +367,17 @@ class Estimator:
         self._sync()
         t2 = time.perf_counter()
 
+        raw_label = label
+        if part_mask is not None:
+            label = np.where(part_mask[net_index], label, 0)
         result = run_postprocess(net_pts, label, score, offsets, npcs, self.postprocess)
         t3 = time.perf_counter()
         nearest = None
         if n > len(net_pts):
             _, nearest = cKDTree(net_pts).query(pts, k=1, workers=-1)
-            label_all, score_all = label[nearest], score[nearest]
+            label_all, score_all = raw_label[nearest], score[nearest]
+            if part_mask is not None:
+                label_all = np.where(part_mask, label_all, 0)
             offsets_all = offsets[nearest] + (net_pts[nearest] - pts)
             npcs_all = npcs[nearest]
         else:
@@ -374,7 +393,10 @@ class Estimator:
             if nearest is not None:
                 member = np.zeros(len(net_pts), bool)
                 member[part.point_index] = True
-                index = np.flatnonzero(member[nearest])
+                joined = member[nearest]
+                if part_mask is not None:
+                    joined &= part_mask
+                index = np.flatnonzero(joined)
             else:
                 index = net_index[part.point_index]
             part.point_index = index

@@ -225,6 +225,7 @@ def predict_passes(
     passes: int,
     class_prior: dict[int, float] | None = None,
     merge: str = "consensus",
+    part_mask: np.ndarray | None = None,
 ):
     """Run the estimator ``passes`` times, each on another random subset of the points (when
     the view holds more points than the network sees), and merge the parts found
@@ -234,7 +235,8 @@ def predict_passes(
     trials per task, seeds 200-289: five passes merged by consensus gave drawer 62,
     hinge_handle 33, hinge_lid 85 successes against 53, 27, 84 for three passes merged by
     best score).
-    ``class_prior`` goes to every pass (:meth:`~yoeo_robot.perception.estimator.Estimator.predict`).
+    ``class_prior`` and ``part_mask`` go to every pass
+    (:meth:`~yoeo_robot.perception.estimator.Estimator.predict`).
 
     The per-point outputs are those of the first pass; ``stages_ms`` adds up every pass.
     """
@@ -243,7 +245,9 @@ def predict_passes(
     try:
         for k in range(max(1, passes)):
             estimator.seed = seed + k
-            predictions.append(estimator.predict(points, colors, class_prior=class_prior))
+            predictions.append(
+                estimator.predict(points, colors, class_prior=class_prior, part_mask=part_mask)
+            )
     finally:
         estimator.seed = seed
     first = predictions[0]

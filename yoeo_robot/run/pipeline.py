@@ -516,8 +516,17 @@ def _perceive(config: RunConfig, capture: Any, segmentation: Any, res: RunResour
         from yoeo_robot.parts import CLASS_IDS
 
         prior = {CLASS_IDS[res.task.target_class]: p.target_prior}
+    # the table and whatever else the view's margin takes in are the network's context, as
+    # in training, but never a part's points
+    on_object = np.isin(view, np.asarray(segmentation.object_index))
     return view, predict_passes(
-        res.estimator, capture.points[view], colors, p.passes, class_prior=prior, merge=p.merge
+        res.estimator,
+        capture.points[view],
+        colors,
+        p.passes,
+        class_prior=prior,
+        merge=p.merge,
+        part_mask=on_object,
     )
 
 
@@ -536,14 +545,18 @@ def _refine(
     base_T_camera: np.ndarray,
     object_index: np.ndarray,
     handle_index: np.ndarray | None = None,
+    front_index: np.ndarray | None = None,
 ):
     """Snap each part's grasped faces onto its own points (:mod:`yoeo_robot.run.refine`); a
     snapped drawer's handle found from the points standing off its front is added after the
     parts (:func:`~yoeo_robot.run.refine.panel_handle`), and so is a bucket handle's arch
     fitted to the object's points labelled as one of :data:`ARCH_LABELS` (``handle_index``,
-    into the capture; :mod:`yoeo_robot.run.arch`)."""
+    into the capture; :mod:`yoeo_robot.run.arch`), and a drawer's front fitted to those
+    labelled drawer (``front_index``; :mod:`yoeo_robot.run.front`) with the handle standing
+    off it: the last resort, for when the network's drawers fail."""
     from yoeo_robot.parts import CLASS_IDS
     from yoeo_robot.run.arch import fit_arch
+    from yoeo_robot.run.front import fit_front
     from yoeo_robot.run.refine import Refinement, panel_handle, refine_parts
     from yoeo_robot.segmentation.tabletop import rigid_transform
 
@@ -600,9 +613,48 @@ def _refine(
                     found_by="arch fit",
                 )
             )
+    if front_index is not None and len(front_index):
+        front_index = np.asarray(front_index)
+        own = rigid_transform(base_T_camera, capture.points[front_index])
+        wanted = CLASS_IDS["slider_drawer"]
+        scores = [float(p.score) for p in parts_base if int(p.class_id) == wanted]
+        fit = fit_front(
+            own,
+            context,
+            np.array([0.0, 0.0, 1.0]),
+            facing_direction(np.median(own, axis=0), base_T_camera[:3, 3]),
+            score=FRONT_FIT_SCORE * max(scores, default=1.0),
+        )
+        if fit.part is not None:
+            drawer = replace(fit.part, point_index=front_index[fit.patch])
+            handles.append(drawer)
+            handle_notes.append(
+                Refinement(
+                    np.zeros(3),
+                    True,
+                    f"front fitted to {len(fit.patch)} of the {len(front_index)} points "
+                    "labelled drawer",
+                    found_by="front fit",
+                )
+            )
+            handle = panel_handle(drawer, context)
+            if handle is not None:
+                handles.append(handle)
+                handle_notes.append(
+                    Refinement(
+                        np.zeros(3),
+                        True,
+                        f"found standing off the front of part {len(refined) + len(handles) - 1}",
+                        found_by="drawer front",
+                    )
+                )
     return refined + handles, notes + handle_notes
 
 
+FRONT_FIT_SCORE = 0.5
+"""A drawer front fitted to the drawer points scores this share of the best network drawer's
+score (1.0 when there is none); it is planned on after every network drawer
+(:func:`target_candidates`)."""
 TRACEBACK_FILE = "traceback.txt"
 """Where a run that hit an internal error (a bug) keeps its traceback."""
 UNSNAPPED_HANDLE_SCORE = 0.25
@@ -659,26 +711,29 @@ def target_candidates(
     score_step: float = 0.1,
     snapped: list[bool] | None = None,
     fitted: list[bool] | None = None,
+    last: list[bool] | None = None,
 ) -> list[int]:
     """Indices of the parts of the task's class to plan on, in order: those fitted whole to
     their points first (``fitted``: a bucket handle's arch), then those whose box was snapped
     onto their own points (``snapped``, from the refinement: a box its points contradict is
     the less trustworthy), then by score (in steps of ``score_step``, so that near-equal
-    scores do not decide), then nearest the workspace ``centre`` (base frame [m]); at most
-    ``limit``. Raises :class:`InputError` naming what was found when no part fits."""
+    scores do not decide), then nearest the workspace ``centre`` (base frame [m]); the last
+    resorts (``last``: a drawer's front fitted to the drawer points) after all others; at
+    most ``limit``. Raises :class:`InputError` naming what was found when no part fits."""
     from yoeo_robot.parts import CLASS_IDS
     from yoeo_robot.planning.policy import choose_target
 
     choose_target(task, parts)  # raises, naming what was found, when nothing fits
     wanted = CLASS_IDS[task.target_class]
 
-    def key(i: int) -> tuple[float, float, float, float]:
+    def key(i: int) -> tuple[float, float, float, float, float]:
         part = parts[i]
         score_bin = float(np.floor(float(part.score) / score_step + 1e-9))
         unsnapped = 0.0 if snapped is None or snapped[i] else 1.0
         unfitted = 0.0 if fitted is not None and fitted[i] else 1.0
+        resort = 1.0 if last is not None and last[i] else 0.0
         distance = float(np.linalg.norm(np.asarray(part.t) - centre))
-        return unfitted, unsnapped, -score_bin, distance
+        return resort, unfitted, unsnapped, -score_bin, distance
 
     ranked = sorted((i for i, p in enumerate(parts) if int(p.class_id) == wanted), key=key)
     return ranked[:limit]
@@ -935,6 +990,9 @@ def run_once(
                     handle_index=None
                     if config.perception.oracle
                     else _labelled(view, prediction.sem_label, segmentation, ARCH_LABELS),
+                    front_index=None
+                    if config.perception.oracle
+                    else _labelled(view, prediction.sem_label, segmentation, ("slider_drawer",)),
                 )
                 camera_T_base = np.linalg.inv(res.base_T_camera)
                 parts_cam = [p.transformed(camera_T_base, "camera") for p in parts_base]
@@ -979,6 +1037,7 @@ def run_once(
                 config.segmentation.workspace.centre,
                 snapped=[r.applied for r in refinements] if refinements else None,
                 fitted=[r.fitted for r in refinements] if refinements else None,
+                last=[r.found_by == "front fit" for r in refinements] if refinements else None,
             )
             box_for = None
             if config.planning.object_box:

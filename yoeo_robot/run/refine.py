@@ -102,7 +102,8 @@ class Refinement:
     applied, or why nothing was; ``found_by`` what found the part: ``"network"``, or a step
     after it that added it (``"arch fit"``: fitted whole to its points,
     :mod:`yoeo_robot.run.arch`; ``"drawer front"``: standing off a drawer's front,
-    :func:`panel_handle`)."""
+    :func:`panel_handle`; ``"front fit"``: a drawer's front fitted to the points labelled
+    drawer, :mod:`yoeo_robot.run.front`)."""
 
     shift_m: np.ndarray
     applied: bool

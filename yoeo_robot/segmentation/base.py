@@ -98,17 +98,21 @@ class Cluster:
     Attributes:
         label: cluster label (0 = largest).
         points: number of points.
-        centroid_base: the centroid of the object it belongs to, base frame (3,) [m].
-        in_workspace: whether that centroid lies in the workspace box.
+        centre_base: the centre of the object it belongs to, base frame (3,) [m]: the middle
+            of its points' extent seen from above (2nd to 98th percentile of x and y of the
+            1 cm cells they cover), at their mean height. Not their mean: the faces toward
+            the camera hold most of the points, and a deep cabinet's mean sits a quarter of
+            its depth in front of it.
+        in_workspace: whether that centre lies in the workspace box.
         top_m: height of its highest point above the table [m].
         object_id: the object it belongs to (clusters over one footprint are one object).
-        distance_to_centre_m: horizontal distance of the centroid to the workspace box's
+        distance_to_centre_m: horizontal distance of that centre to the workspace box's
             centre [m].
     """
 
     label: int
     points: int
-    centroid_base: np.ndarray
+    centre_base: np.ndarray
     in_workspace: bool
     distance_to_centre_m: float
     top_m: float = 0.0
@@ -118,7 +122,7 @@ class Cluster:
         return {
             "label": self.label,
             "points": self.points,
-            "centroid_base_m": np.round(self.centroid_base, 4).tolist(),
+            "centre_base_m": np.round(self.centre_base, 4).tolist(),
             "in_workspace": self.in_workspace,
             "distance_to_centre_m": round(self.distance_to_centre_m, 4),
             "top_m": round(self.top_m, 4),

@@ -11,9 +11,10 @@ Steps (camera-frame cloud in, base-frame box out):
    (:func:`~yoeo_robot.segmentation.cluster.euclidean_clusters`);
 4. clusters standing over one another's footprint (a raised lid or a plinth cut off the
    body by a gap in the depth) form one object (:func:`group_clusters`); among the objects
-   whose centroid lies inside the workspace box the one nearest its centre (seen from
-   above) is the object (or, with a candidate mask from an image detector, the largest one
-   among the candidate points);
+   whose centre (the middle of its extent seen from above, :class:`Cluster`) lies inside
+   the workspace box the one nearest the box's centre (seen from above) is the object (or,
+   with a candidate mask from an image detector, the largest one among the candidate
+   points);
 5. the object box: base z up from the table to the object's top, the tightest rectangle
    around the object's points on the table.
 """
@@ -160,6 +161,23 @@ def _where(box) -> str:
     )
 
 
+CENTRE_CELL_M = 0.01
+"""The grid an object's footprint is measured on (:func:`object_centre`)."""
+
+
+def object_centre(points: np.ndarray) -> np.ndarray:
+    """The centre (3,) of an object's points (N,3), base frame: the middle of their extent
+    seen from above (2nd to 98th percentile of x and y of the ``CENTRE_CELL_M`` cells they
+    cover: a few stray points do not move it, nor does a face the camera sees densely), at
+    their mean height (see :class:`~yoeo_robot.segmentation.base.Cluster`)."""
+    p = np.asarray(points, dtype=float)
+    # over the cells the object covers seen from above, not over its points: a face toward
+    # the camera holds many points in a few cells
+    cells = np.unique(np.floor(p[:, :2] / CENTRE_CELL_M).astype(np.int64), axis=0)
+    lo, hi = np.percentile((cells + 0.5) * CENTRE_CELL_M, [2.0, 98.0], axis=0)
+    return np.array([(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0, float(p[:, 2].mean())])
+
+
 def rigid_transform(a_T_b: np.ndarray, points_b: np.ndarray) -> np.ndarray:
     """Points (N,3) from frame b to frame a, by columns: on a busy CPU the threaded BLAS
     product of an (N,3) by a (3,3) array costs ten times more than three scaled adds."""
@@ -295,15 +313,15 @@ def segment_tabletop(
     clusters: list[Cluster] = []
     for g, labels_in in objects.items():
         index = np.concatenate([members[k] for k in labels_in])
-        centroid = pts[index].mean(axis=0)
+        centre_xyz = object_centre(pts[index])
         for label in labels_in:
             clusters.append(
                 Cluster(
                     label=label,
                     points=len(members[label]),
-                    centroid_base=centroid,
-                    in_workspace=bool(box.contains(centroid)[0]),
-                    distance_to_centre_m=float(np.linalg.norm(centroid[:2] - centre[:2])),
+                    centre_base=centre_xyz,
+                    in_workspace=bool(box.contains(centre_xyz)[0]),
+                    distance_to_centre_m=float(np.linalg.norm(centre_xyz[:2] - centre[:2])),
                     top_m=tops[label],
                     object_id=int(g),
                 )
@@ -317,7 +335,7 @@ def segment_tabletop(
             found = (
                 f"{len(objects)} object(s) above the table, all outside it; the nearest "
                 f"({sum(c.points for c in clusters if c.object_id == nearest.object_id)} "
-                f"points) is at ({', '.join(f'{v:.2f}' for v in nearest.centroid_base)}) m"
+                f"points) is at ({', '.join(f'{v:.2f}' for v in nearest.centre_base)}) m"
             )
         else:
             found = "nothing stands on the table"
