@@ -237,3 +237,41 @@ def test_a_handle_its_points_contradict_yields_to_one_found_off_the_drawer_front
     demoted = demote_unsnapped_handles(parts, notes)
     assert demoted[1].score == pytest.approx(0.25 * 0.7) and demoted[2] is found
     assert find_handle(task, demoted, 0) == 2
+
+
+def test_a_drawer_on_the_face_of_a_better_door_is_taken_for_part_of_it():
+    """An oven's door strip the network took for a drawer yields to the drawer below: the
+    handle found off that strip is the door's."""
+    from yoeo_robot.parts import CLASS_IDS, PartEstimate
+    from yoeo_robot.run.pipeline import ON_DOOR_SCORE, demote_drawers_on_doors
+    from yoeo_robot.run.refine import Refinement
+
+    rng = np.random.default_rng(4)
+    R = np.column_stack([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])  # faces -x
+    door = PartEstimate(
+        CLASS_IDS["hinge_door"], 0.4, R, np.array([0.4, 0.0, 0.45]), 0.8,
+        np.array([0.6, 0.45, 0.04]), frame="base",
+    )  # fmt: skip
+    strip = PartEstimate(
+        CLASS_IDS["slider_drawer"], 0.2, R, np.array([0.55, 0.0, 0.6]), 0.5,
+        np.array([0.4, 0.15, 0.35]), frame="base",
+    )  # fmt: skip
+    below = replace(strip, t=np.array([0.55, 0.0, 0.12]), score=0.15)
+    on_door = np.column_stack(
+        [np.full(300, 0.38), rng.uniform(-0.2, 0.2, 300), rng.uniform(0.53, 0.67, 300)]
+    )
+    on_drawer = np.column_stack(
+        [np.full(300, 0.38), rng.uniform(-0.2, 0.2, 300), rng.uniform(0.05, 0.19, 300)]
+    )
+    z = np.zeros(3)
+    parts = [door, strip, below]
+    points = [None, on_door, on_drawer]
+    applied = [Refinement(z, True)] * 3
+    out = demote_drawers_on_doors(parts, applied, points)
+    assert out[1].score == pytest.approx(ON_DOOR_SCORE * 0.2)
+    assert out[0] is door and out[2] is below
+    # a door scoring lower, or one whose box its points contradicted, demotes nothing
+    weak = [replace(door, score=0.1), strip, below]
+    assert demote_drawers_on_doors(weak, applied, points)[1] is strip
+    refused = [Refinement(z, False, "shift 0.3 m too large")] + applied[1:]
+    assert demote_drawers_on_doors(parts, refused, points)[1] is strip

@@ -350,6 +350,18 @@ def test_a_handle_is_found_standing_off_a_drawer_front():
     assert 0.1 < handle.extents[0] < 0.13
     # a bare panel has none
     assert panel_handle(drawer, panel) is None
+    # the edge of a door above, proud of the front across its whole width (more points than
+    # the bar), is no handle: the bar still is
+    edge = np.column_stack(
+        [
+            rng.uniform(0.47, 0.48, 900),
+            rng.uniform(-0.2, 0.2, 900),
+            rng.uniform(0.485, 0.5, 900),
+        ]
+    )
+    with_edge = panel_handle(drawer, np.vstack([panel, bar, edge]))
+    assert with_edge is not None and np.allclose(with_edge.t, handle.t, atol=0.005)
+    assert panel_handle(drawer, np.vstack([panel, edge])) is None
 
 
 def test_a_round_lid_opens_toward_the_front():

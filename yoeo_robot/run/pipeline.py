@@ -579,6 +579,7 @@ def _refine(
         refined += got
         notes += note
     refined = demote_unsnapped_handles(refined, notes)
+    refined = demote_drawers_on_doors(refined, notes, points)
     handles, handle_notes = [], []
     for i, (part, note) in enumerate(zip(refined, notes, strict=True)):
         if int(part.class_id) == CLASS_IDS["slider_drawer"] and note.applied:
@@ -679,6 +680,44 @@ def demote_unsnapped_handles(parts: list[Any], notes: list[Any]) -> list[Any]:
         else part
         for part, note in zip(parts, notes, strict=True)
     ]
+
+
+DOOR_SHARE = 0.5
+"""A drawer with this share of its points on the face of a door found with a higher score is
+taken to be part of that door (:func:`demote_drawers_on_doors`) ..."""
+DOOR_FACE_MARGIN_M = (0.02, 0.03)
+"""... on its face: inside the door's box grown by these in its plane and across it [m]."""
+ON_DOOR_SCORE = 0.25
+"""... and keeps this share of its score."""
+
+
+def demote_drawers_on_doors(
+    parts: list[Any], notes: list[Any], points: list[np.ndarray | None]
+) -> list[Any]:
+    """The parts with every drawer whose own points (``points``, base frame) lie mostly on the
+    face of a snapped door that scores higher down to :data:`ON_DOOR_SCORE` of its score: the
+    network often takes a strip of an oven's door for a drawer, and the handle found standing
+    off that "drawer" is the door's."""
+    from yoeo_robot.parts import CLASS_IDS
+
+    drawer, door = CLASS_IDS["slider_drawer"], CLASS_IDS["hinge_door"]
+    doors = [p for p, n in zip(parts, notes, strict=True) if int(p.class_id) == door and n.applied]
+    if not doors:
+        return parts
+    grow = np.array([DOOR_FACE_MARGIN_M[0], DOOR_FACE_MARGIN_M[0], DOOR_FACE_MARGIN_M[1]])
+    out = []
+    for part, pts in zip(parts, points, strict=True):
+        if int(part.class_id) == drawer and pts is not None and len(pts):
+            for d in doors:
+                if float(d.score) <= float(part.score):
+                    continue
+                local = (np.asarray(pts) - np.asarray(d.t)) @ np.asarray(d.R)
+                half = np.asarray(d.extents) / 2.0 + grow
+                if np.mean(np.all(np.abs(local) <= half, axis=1)) >= DOOR_SHARE:
+                    part = replace(part, score=ON_DOOR_SCORE * float(part.score))
+                    break
+        out.append(part)
+    return out
 
 
 def _labelled(view: np.ndarray, sem_label: np.ndarray, segmentation: Any, names: tuple):
@@ -990,8 +1029,9 @@ def run_once(
                     handle_index=None
                     if config.perception.oracle
                     else _labelled(view, prediction.sem_label, segmentation, ARCH_LABELS),
+                    # a front stands in for a drawer only where the task pulls one
                     front_index=None
-                    if config.perception.oracle
+                    if config.perception.oracle or res.task.target_class != "slider_drawer"
                     else _labelled(view, prediction.sem_label, segmentation, ("slider_drawer",)),
                 )
                 camera_T_base = np.linalg.inv(res.base_T_camera)

@@ -463,13 +463,17 @@ def refine_parts(
 HANDLE_STANDOFF_M = (0.008, 0.08)
 """A drawer's handle: object points this far in front of its front panel [m] ..."""
 HANDLE_MIN_POINTS = 15
-"""... at least this many, connected, inside the panel's outline (1 cm in from its rim)."""
+"""... at least this many, connected, inside the panel's outline (1 cm in from its rim) ..."""
+HANDLE_MAX_SPAN_SHARE = 0.9
+"""... spanning less than this share of the outline's width (an edge proud of the front runs
+across all of it)."""
 
 
 def panel_handle(drawer: PartEstimate, context: np.ndarray) -> PartEstimate | None:
     """A handle on a refined drawer's front found from the object's points alone: the largest
     connected group of points standing off the panel (see ``HANDLE_STANDOFF_M``) within its
-    outline, as a ``line_fixed_handle`` box along its longer side (a bar) or a
+    outline that does not run across all of it (see ``HANDLE_MAX_SPAN_SHARE``), as a
+    ``line_fixed_handle`` box along its longer side (a bar) or a
     ``round_fixed_handle`` (a knob), frame per the scene-format spec; None when there is none.
 
     The network finds drawers far more often than the handles on them (a handle is 1-2 % of an
@@ -493,9 +497,19 @@ def panel_handle(drawer: PartEstimate, context: np.ndarray) -> PartEstimate | No
     labels = euclidean_clusters(standing, radius_m=0.015, voxel_m=0.005, min_points=1)
     if labels.max(initial=-1) < 0:
         return None
-    biggest = int(np.argmax(np.bincount(labels[labels >= 0])))
-    handle = standing[labels == biggest]
-    if len(handle) < HANDLE_MIN_POINTS:
+    # the largest group that does not run across the whole front: a door's or a lid's edge
+    # standing proud of the drawer below it does, a handle never
+    width = 2.0 * max(float(half[0]) - 0.01, 0.0)
+    handle = None
+    for group in np.argsort(-np.bincount(labels[labels >= 0]), kind="stable"):
+        candidate = standing[labels == group]
+        if len(candidate) < HANDLE_MIN_POINTS:
+            return None
+        span = float(np.ptp(candidate[:, 0]))
+        if span < HANDLE_MAX_SPAN_SHARE * width:
+            handle = candidate
+            break
+    if handle is None:
         return None
     box_lo, box_hi = handle.min(axis=0), handle.max(axis=0)
     box_lo[2] = half[2]  # the handle reaches back to the panel it is mounted on
