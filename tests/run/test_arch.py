@@ -94,6 +94,28 @@ def test_an_arch_seen_without_its_legs_is_not_fitted():
     _check(fit.part, truth)
 
 
+def test_an_arch_seen_down_to_half_its_height_is_fitted_as_short():
+    """Both legs hidden below half the arch's height (behind the bucket, in its ears): no
+    plane holds a plainly seen arch, and the top's curve stands for it, apex right, its
+    pivots not above the true ones (a swing about them sweeps at least the angle asked)."""
+    from yoeo_robot.run.arch import SHORT_MIN_POINTS, SHORT_SPAN
+
+    rng = np.random.default_rng(12)
+    points, truth = _leaning_arch(rng, n=900, lean_deg=40.0)
+    rise = (points - truth["pivot_mid"]) @ (truth["apex"] - truth["pivot_mid"]) / 0.17**2
+    upper = points[rise > 0.42]  # the curve spans 0.58 of the arch's height
+    fit = fit_arch(upper, UP)
+    assert fit.part is not None and fit.short, fit.reason
+    assert "span" in fit.reason and SHORT_SPAN < 0.58
+    apex = fit.part.t + fit.part.R[:, 2] * fit.part.extents[2] / 2.0
+    assert np.linalg.norm(apex - truth["apex"]) < 0.01
+    assert float(fit.part.joint_origin[2]) < float(truth["pivot_mid"][2]) + 0.01
+    # the whole arch, had it been seen, is no short fit; too few points on the top are none
+    assert not fit_arch(points, UP).short
+    few = upper[rng.choice(len(upper), SHORT_MIN_POINTS - 10, replace=False)]
+    assert fit_arch(few, UP).part is None
+
+
 def test_scattered_or_too_few_points_are_not_an_arch():
     rng = np.random.default_rng(9)
     blob = rng.normal([0.5, -0.2, 0.3], 0.05, (400, 3))

@@ -15,9 +15,11 @@ Both fits are RANSAC (fixed seed) with a least-squares refit on the inliers; the
 distinct planes through most points are tried (the network also gives the handle patches of
 the bucket's wall, some holding more points than the arch), and the arch with most points
 on its curve is kept. It is kept only when the arch is plainly seen: most points in the plane
-lie on the curve, the curve's points run over its top and down a leg to the pivots' level,
-its size is a handle's, and the plane through its own points is not level (a handle folded
-over the rim). Otherwise nothing is returned and the network's estimates are used as before.
+above the pivot line lie on the curve, the curve's points run over its top and down a leg
+to 3/4 of its height (or, when no plane holds such an arch, to half of it: the legs are
+often hidden), its size is a handle's, and the plane through its own points is not level (a
+handle folded over the rim). Otherwise nothing is returned and the network's estimates are
+used as before.
 
 Frames: points and the result in the base frame (``up`` the world's up), metres. The result
 is in the hinge_handle's box frame: x along the pivot line, z from it toward the apex, the
@@ -44,11 +46,19 @@ and its plane is not told from the rim's; a plane this level is not taken."""
 CURVE_BAND_M = 0.006
 """A point within this of the fitted ellipse is on the arch."""
 MIN_ON_CURVE = 0.6
-"""Share of the in-plane points that must lie on the fitted curve."""
+"""Share of the in-plane points above the pivot line that must lie on the fitted curve ..."""
+BELOW_PIVOTS_M = 0.02
+"""... counting those down to this below it (the legs' ends)."""
 SEMI_AXES_M = ((0.05, 0.40), (0.03, 0.40))
 """Plausible half-width (pivot to middle) and height of an arch [m]."""
 HEIGHT_SPAN = (0.75, 1.3)
-"""The curve's points span this share of its height (from the pivots' level to the apex)."""
+"""The curve's points span this share of its height (from the pivots' level to the apex) ..."""
+SHORT_SPAN = 0.5
+"""... or, when no arch in any plane passes that, this share, with at least
+:data:`SHORT_MIN_POINTS` on the curve: legs hidden behind the bucket or in its ears leave
+only the top of the arch seen, whose curve still puts the apex right (and the pivots, if
+anything, low: a swing about a lower pivot sweeps more than asked, not less)."""
+SHORT_MIN_POINTS = 60
 MAX_ASPECT = 1.3
 """An arch stands at most this many times its half-width tall (a bucket's bail is about a
 half circle, a basket's handle at most a little taller): a free ellipse through the top and
@@ -71,13 +81,15 @@ them, hold three or more points of the curve; the ellipse's symmetry gives the o
 @dataclass(frozen=True)
 class ArchFit:
     """What :func:`fit_arch` found: the part (None when the fit is not kept), the number of
-    points on the curve, why it was not kept, and the indices (into the points given) of the
+    points on the curve, why it was not kept (or why it is ``short``: kept with only the top
+    of the arch seen, :data:`SHORT_SPAN`), and the indices (into the points given) of the
     points on the curve."""
 
     part: PartEstimate | None
     on_curve: int = 0
     reason: str = ""
     inliers: np.ndarray | None = None
+    short: bool = False
 
 
 def _planes(
@@ -164,8 +176,12 @@ def fit_arch(
     if not found:
         return ArchFit(None, reason="no plane of the arch")
     fits = [_in_plane(pts, normal, origin, up, rng, hypotheses, score) for normal, origin in found]
-    kept = [f for f in fits if f.part is not None]
-    return max(kept, key=lambda f: f.on_curve) if kept else fits[0]
+    kept = [f for f in fits if f.part is not None and not f.short]
+    if not kept:  # only the top of the arch seen: the best such fit
+        kept = [f for f in fits if f.part is not None]
+    if kept:
+        return max(kept, key=lambda f: f.on_curve)
+    return next(f for f in fits if f.part is None)
 
 
 def _sized(conics: np.ndarray) -> np.ndarray:
@@ -203,16 +219,22 @@ def _ransac_conic(a: np.ndarray, b: np.ndarray, rng: np.random.Generator, hypoth
     return conic, on
 
 
-def _rejected(conic: np.ndarray, on: np.ndarray, a: np.ndarray, b: np.ndarray) -> str:
+def _rejected(
+    conic: np.ndarray, on: np.ndarray, a: np.ndarray, b: np.ndarray, min_span: float
+) -> str:
     """Why the ellipse ``conic`` with on-curve mask ``on`` is not a plainly seen arch ("" when
-    it is); its size and shape are already an arch's (:func:`_ransac_conic`)."""
+    it is), its points spanning at least ``min_span`` of its height; its size and shape are
+    already an arch's (:func:`_ransac_conic`)."""
     a0, b0, half_width, arch_height = (float(v) for v in conic)
-    share = int(np.count_nonzero(on)) / len(a)
+    # the arch stands on its pivot line: the plane's points below it (a bucket's wall, which
+    # a leaning arch's plane cuts in a hanging curve under the rim) are not the arch's
+    above = b >= b0 - BELOW_PIVOTS_M
+    share = int(np.count_nonzero(on & above)) / max(1, int(np.count_nonzero(above)))
     if share < MIN_ON_CURVE:
-        return f"{share:.0%} of the plane's points on the curve"
+        return f"{share:.0%} of the plane's points above the pivots on the curve"
     da, db = a[on] - a0, b[on] - b0
     span = float(db.max() - db.min()) / arch_height
-    if not HEIGHT_SPAN[0] <= span <= HEIGHT_SPAN[1]:
+    if not min_span <= span <= HEIGHT_SPAN[1]:
         return f"the curve's points span {span:.2f} of its height"
     angle = np.arctan2(db / arch_height, da / half_width)
     counts = np.histogram(angle, bins=_SECTORS, range=(0.0, np.pi))[0]
@@ -246,8 +268,9 @@ def _in_plane(
     if isinstance(found, str):
         return ArchFit(None, reason=found)
     conic, on = found
-    why = _rejected(conic, on, a, b)
-    if why:
+    why = _rejected(conic, on, a, b, HEIGHT_SPAN[0])
+    short = bool(why) and not _rejected(conic, on, a, b, SHORT_SPAN)
+    if why and not (short and np.count_nonzero(on) >= SHORT_MIN_POINTS):
         return ArchFit(None, int(np.count_nonzero(on)), why)
     # a plane through a strip of an arch folded nearly flat can hold an arch-like curve; the
     # plane through the curve's own points then shows the arch lying level
@@ -270,4 +293,4 @@ def _in_plane(
         extents=extents,
         frame="base",
     ).with_prior_joint()
-    return ArchFit(part, int(np.count_nonzero(on)), inliers=plane_index[on])
+    return ArchFit(part, int(np.count_nonzero(on)), why, plane_index[on], short=short)
