@@ -173,8 +173,13 @@ def object_centre(points: np.ndarray) -> np.ndarray:
     p = np.asarray(points, dtype=float)
     # over the cells the object covers seen from above, not over its points: a face toward
     # the camera holds many points in a few cells
-    cells = np.unique(np.floor(p[:, :2] / CENTRE_CELL_M).astype(np.int64), axis=0)
-    lo, hi = np.percentile((cells + 0.5) * CENTRE_CELL_M, [2.0, 98.0], axis=0)
+    ij = np.floor(p[:, :2] / CENTRE_CELL_M).astype(np.int64)
+    origin = ij.min(axis=0)
+    ij -= origin
+    rows = int(ij[:, 1].max()) + 1
+    keys = np.unique(ij[:, 0] * rows + ij[:, 1])  # one per occupied cell
+    cells = (np.column_stack(np.divmod(keys, rows)) + origin + 0.5) * CENTRE_CELL_M
+    lo, hi = np.percentile(cells, [2.0, 98.0], axis=0)
     return np.array([(lo[0] + hi[0]) / 2.0, (lo[1] + hi[1]) / 2.0, float(p[:, 2].mean())])
 
 
