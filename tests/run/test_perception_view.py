@@ -273,5 +273,5 @@ def test_a_drawer_on_the_face_of_a_better_door_is_taken_for_part_of_it():
     # a door scoring lower, or one whose box its points contradicted, demotes nothing
     weak = [replace(door, score=0.1), strip, below]
     assert demote_drawers_on_doors(weak, applied, points)[1] is strip
-    refused = [Refinement(z, False, "shift 0.3 m too large")] + applied[1:]
+    refused = [Refinement(z, False, "shift 0.3 m too large"), *applied[1:]]
     assert demote_drawers_on_doors(parts, refused, points)[1] is strip

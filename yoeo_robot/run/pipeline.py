@@ -822,12 +822,14 @@ def _plan(
     table: Any,
     box_for: Callable[[int], Any] | None,
     q_start: np.ndarray,
-) -> tuple[Any, list[dict[str, Any]]]:
+    attempts: list[dict[str, Any]],
+) -> Any:
+    """The plan on the first of ``candidates`` that can be planned on; each try is appended to
+    ``attempts`` (the caller's: kept in the report whether or not one succeeds)."""
     from yoeo_robot.planning.collision import WorkspaceBox
     from yoeo_robot.planning.planner import plan_task
 
     workspace = WorkspaceBox.from_limits(res.limits)
-    attempts: list[dict[str, Any]] = []
     first_error: SafetyRefusal | None = None
     for index in candidates:
         box = None if box_for is None else box_for(index)
@@ -847,7 +849,7 @@ def _plan(
             first_error = first_error or exc
             continue
         attempts.append({"target_index": index, "planned": True})
-        return plan, attempts
+        return plan
     assert first_error is not None
     if len(candidates) > 1:
         first_error.message = (
@@ -1099,9 +1101,12 @@ def run_once(
                     report["collision_box"] = box.to_dict()
                     return box
 
+        attempts: list[dict[str, Any]] = []
+        # every candidate's refusal stays in the report, also when none can be planned on
+        report["plan_attempts"] = attempts
         with stages.stage("plan", candidates=candidates):
-            plan, attempts = _plan(
-                res, parts_base, candidates, segmentation.table, box_for, q_start
+            plan = _plan(
+                res, parts_base, candidates, segmentation.table, box_for, q_start, attempts
             )
             state["plan"] = plan
             state["target"] = plan.target_index
@@ -1111,6 +1116,7 @@ def run_once(
                 parts_base[plan.target_index], plan.target_index, plan, attempts
             )
             report["plan"] = _plan_summary(plan)
+            del report["plan_attempts"]  # the target's "alternatives" hold them
 
         with stages.stage("safety"):
             report["safety"] = check_plan_safety_report(plan, res.limits, q_start)
