@@ -628,6 +628,7 @@ def _refine(
         )
         if fit.part is not None:
             drawer = replace(fit.part, point_index=front_index[fit.patch])
+            at = len(refined) + len(handles)  # the fitted drawer's index among the parts
             handles.append(drawer)
             handle_notes.append(
                 Refinement(
@@ -645,7 +646,7 @@ def _refine(
                     Refinement(
                         np.zeros(3),
                         True,
-                        f"found standing off the front of part {len(refined) + len(handles) - 1}",
+                        f"found standing off the front of part {at}",
                         found_by="drawer front",
                     )
                 )
