@@ -173,3 +173,48 @@ def test_workspace_box_from_driver_limits():
     assert k == 1 and face.startswith("z = 1.145 m > 1.140 m")
     off = dataclasses.replace(limits, workspace_min=None, workspace_max=None)
     assert WorkspaceBox.from_limits(off) is None
+
+
+def test_the_back_off_shortens_where_the_arm_cannot_follow_it_all(robot, monkeypatch):
+    """After the release the hand backs off the task's retreat_m, or as much of it as the arm
+    can follow (the end of a lid's lift is often near the edge of its reach); where not even
+    the shortest share can be followed, or only the full one is allowed, the plan is
+    refused."""
+    import yoeo_robot.planning.planner as planner
+    from yoeo_robot.planning.errors import PathNotFollowable
+    from yoeo_robot.planning.planner import PlannerConfig
+
+    task = load_task("hinge_lid", TASKS).model_copy(update={"retreat_m": 0.12})
+    assert task.pre_grasp_m != task.retreat_m  # the reach line is not taken for a back-off
+    backs = [s * task.retreat_m for s in PlannerConfig().back_off_shares]
+    follow = planner.follow_path
+    lengths: list[float] = []
+    limit = [0.1]  # the arm follows 10 cm of the 12
+
+    def follow_short(robot_, path, q_first, **kwargs):
+        span = float(np.linalg.norm(path.poses[-1][:3, 3] - path.poses[0][:3, 3]))
+        if path.kind == "line" and np.isclose(span, backs).any():
+            lengths.append(span)
+            if span > limit[0] + 1e-9:
+                raise PathNotFollowable("too far", index=len(path) - 1, pose=path.poses[-1])
+        return follow(robot_, path, q_first, **kwargs)
+
+    monkeypatch.setattr(planner, "follow_path", follow_short)
+    scene = example("hinge_lid")
+
+    def plan(config=PlannerConfig()):
+        return plan_task(
+            task, list(scene.parts), robot, robot.home_q, object_box=scene.object_box,
+            config=config,
+        )  # fmt: skip
+
+    done = plan()
+    back = next(s for s in done.segments if s.name == "back_off")
+    assert "0.090 m back" in back.description
+    assert lengths[:2] == pytest.approx([0.12, 0.09], abs=1e-6)
+    np.testing.assert_allclose(done.moves[-1].trajectory.q[-1], robot.home_q, atol=1e-9)
+    with pytest.raises(PathNotFollowable, match="too far"):
+        plan(PlannerConfig(back_off_shares=(1.0,)))  # the full back-off only
+    limit[0] = 0.01  # not even half of it
+    with pytest.raises(PathNotFollowable, match="too far"):
+        plan()

@@ -10,7 +10,8 @@
 4. ``gripper`` close (unless the task grasps nothing),
 5. ``move`` the task's motion: the pull, press or arc (``contact``),
 6. ``gripper`` open (release),
-7. ``move`` back off: straight line back along the approach (``contact``),
+7. ``move`` back off: straight line back along the approach (``contact``), the task's
+   ``retreat_m`` or as much of it as the arm can follow (``PlannerConfig.back_off_shares``),
 8. ``move`` retreat: joint-space move back to the start state (``retreat``).
 
 Every move starts and ends at rest, so gripper commands run between them with the arm still.
@@ -41,7 +42,12 @@ from yoeo_robot.planning.collision import (
     check_trajectory,
     object_box_from_parts,
 )
-from yoeo_robot.planning.errors import DegeneratePath, WorkspaceExit, format_pose
+from yoeo_robot.planning.errors import (
+    DegeneratePath,
+    PathNotFollowable,
+    WorkspaceExit,
+    format_pose,
+)
 from yoeo_robot.planning.ik import IKConfig, iter_ik_candidates
 from yoeo_robot.planning.paths import PathConfig, follow_path, line_path
 from yoeo_robot.planning.policy import TaskPoses, choose_target, resolve_task_poses
@@ -77,6 +83,11 @@ class PlannerConfig:
         grasp_candidates: distinct IK answers tried for the pre-grasp (per grasp flip)
             before the plan is refused.
         try_flipped_grasp: also try the grasp turned 180 deg about the approach axis.
+        back_off_shares: the straight back-off after the release runs the task's
+            ``retreat_m``, or, where the arm cannot follow that far (the end of a lid's lift
+            is often near the edge of its reach), these shares of it, longest first: the
+            hand has let go, and the joint-space retreat after it is checked for collisions
+            like every move.
     """
 
     ik: IKConfig = field(default_factory=IKConfig)
@@ -85,6 +96,7 @@ class PlannerConfig:
     collision: CollisionConfig = field(default_factory=CollisionConfig)
     grasp_candidates: int = 4
     try_flipped_grasp: bool = True
+    back_off_shares: tuple[float, ...] = (1.0, 0.75, 0.5)
 
 
 @dataclass(frozen=True)
@@ -365,6 +377,7 @@ class _Attempt:
     reach: np.ndarray
     motion: np.ndarray
     back_off: np.ndarray
+    back_off_m: float
 
 
 def _follow_task(
@@ -378,9 +391,19 @@ def _follow_task(
     reach = follow_path(robot, reach_path, q_pre, ik_config=config.ik, config=config.path)
     motion = follow_path(robot, poses.motion, reach[-1], ik_config=config.ik, config=config.path)
     release = poses.motion.poses[-1]
-    back_path = line_path(release, -release[:3, 2], task.retreat_m, config.path)
-    back_off = follow_path(robot, back_path, motion[-1], ik_config=config.ik, config=config.path)
-    return _Attempt(poses, q_pre, reach, motion, back_off)
+
+    def backed_off(length: float) -> _Attempt:
+        path = line_path(release, -release[:3, 2], length, config.path)
+        back_off = follow_path(robot, path, motion[-1], ik_config=config.ik, config=config.path)
+        return _Attempt(poses, q_pre, reach, motion, back_off, length)
+
+    *longer, shortest = config.back_off_shares
+    for share in longer:
+        try:
+            return backed_off(share * task.retreat_m)
+        except PathNotFollowable:
+            continue
+    return backed_off(shortest * task.retreat_m)
 
 
 def _time_and_check(
@@ -440,7 +463,7 @@ def _time_and_check(
         (
             "move",
             "back_off",
-            f"straight {task.retreat_m:.3f} m back along the approach",
+            f"straight {attempt.back_off_m:.3f} m back along the approach",
             attempt.back_off,
             "contact",
         ),

@@ -79,6 +79,10 @@ BODY_BOX_TRIM = 0.02
 """Share of the body points left out on each side of the collision box: a face seen from
 1-1.5 m scatters by 3-5 mm of depth noise, which would otherwise push the box out by about
 two standard deviations."""
+SCENE_BACK_OFF_SHARES = (1.0,)
+"""A simulated scene is accepted with the full back-off after the release: the scenes a seed
+gives then stay the same whatever the run's planner settings (a shorter back-off lets the
+run's planner plan where the acceptance would otherwise have drawn another scene)."""
 SCENE_BOX_MARGIN_M = 0.01
 """A sim scene is kept only if the task can be planned with the true body box grown by this
 on every side: room for the perception's error in the box and the part poses."""
@@ -378,7 +382,7 @@ def _sim_scene(config: RunConfig, res: RunResources, q_start: np.ndarray) -> tup
     from yoeo_robot.capture.sim import body_box, in_view, make_sim_scene, true_parts
     from yoeo_robot.parts import CLASS_IDS
     from yoeo_robot.planning.collision import Table, WorkspaceBox
-    from yoeo_robot.planning.planner import plan_task
+    from yoeo_robot.planning.planner import PlannerConfig, plan_task
 
     spec = parse_source(config.source)
     seed = spec.seed if spec.seed is not None else config.seed
@@ -404,6 +408,7 @@ def _sim_scene(config: RunConfig, res: RunResources, q_start: np.ndarray) -> tup
                 object_box=grown(body_box(placed)),
                 target_index=placed.target_part,
                 workspace=WorkspaceBox.from_limits(res.limits),
+                config=PlannerConfig(back_off_shares=SCENE_BACK_OFF_SHARES),
             )
         except YoeoError as exc:
             return f"no plan on the true geometry ({exc.one_line()})"
