@@ -585,20 +585,23 @@ def _refine(
         notes += note
     refined = demote_unsnapped_handles(refined, notes)
     refined = demote_drawers_on_doors(refined, notes, points)
-    handles, handle_notes = [], []
+    added: list[Any] = []
+    added_notes: list[Any] = []
+
+    def add(part: Any, reason: str, found_by: str) -> int:
+        """Append a part found after the network; its index among all the parts."""
+        added.append(part)
+        added_notes.append(Refinement(np.zeros(3), True, reason, found_by=found_by))
+        return len(refined) + len(added) - 1
+
+    def add_handle_off(drawer: Any, index: int) -> None:
+        handle = panel_handle(drawer, context)
+        if handle is not None:
+            add(handle, f"found standing off the front of part {index}", "drawer front")
+
     for i, (part, note) in enumerate(zip(refined, notes, strict=True)):
         if int(part.class_id) == CLASS_IDS["slider_drawer"] and note.applied:
-            handle = panel_handle(part, context)
-            if handle is not None:
-                handles.append(handle)
-                handle_notes.append(
-                    Refinement(
-                        np.zeros(3),
-                        True,
-                        f"found standing off the front of part {i}",
-                        found_by="drawer front",
-                    )
-                )
+            add_handle_off(part, i)
     if handle_index is not None and len(handle_index):
         handle_index = np.asarray(handle_index)
         wanted = CLASS_IDS["hinge_handle"]
@@ -609,15 +612,11 @@ def _refine(
             score=max(scores, default=1.0),
         )
         if fit.part is not None:
-            handles.append(replace(fit.part, point_index=handle_index[fit.inliers]))
-            handle_notes.append(
-                Refinement(
-                    np.zeros(3),
-                    True,
-                    f"arch fitted to {fit.on_curve} of the {len(handle_index)} points "
-                    "labelled handle or lid",
-                    found_by="arch fit",
-                )
+            add(
+                replace(fit.part, point_index=handle_index[fit.inliers]),
+                f"arch fitted to {fit.on_curve} of the {len(handle_index)} points "
+                "labelled handle or lid",
+                "arch fit",
             )
     if front_index is not None and len(front_index):
         front_index = np.asarray(front_index)
@@ -633,29 +632,14 @@ def _refine(
         )
         if fit.part is not None:
             drawer = replace(fit.part, point_index=front_index[fit.patch])
-            at = len(refined) + len(handles)  # the fitted drawer's index among the parts
-            handles.append(drawer)
-            handle_notes.append(
-                Refinement(
-                    np.zeros(3),
-                    True,
-                    f"front fitted to {len(fit.patch)} of the {len(front_index)} points "
-                    "labelled drawer",
-                    found_by="front fit",
-                )
+            at = add(
+                drawer,
+                f"front fitted to {len(fit.patch)} of the {len(front_index)} points "
+                "labelled drawer",
+                "front fit",
             )
-            handle = panel_handle(drawer, context)
-            if handle is not None:
-                handles.append(handle)
-                handle_notes.append(
-                    Refinement(
-                        np.zeros(3),
-                        True,
-                        f"found standing off the front of part {at}",
-                        found_by="drawer front",
-                    )
-                )
-    return refined + handles, notes + handle_notes
+            add_handle_off(drawer, at)
+    return refined + added, notes + added_notes
 
 
 FRONT_FIT_SCORE = 0.5
