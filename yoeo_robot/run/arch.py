@@ -92,6 +92,14 @@ class ArchFit:
     short: bool = False
 
 
+def _least_squares_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(unit normal, centre) of the least-squares plane through ``points`` (M >= 3, 3): the
+    direction of least variance about their mean."""
+    centre = points.mean(axis=0)
+    _, vectors = np.linalg.eigh(np.cov((points - centre).T))
+    return vectors[:, 0], centre
+
+
 def _planes(
     points: np.ndarray, up: np.ndarray, rng: np.random.Generator, hypotheses: int, count: int
 ) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -116,9 +124,7 @@ def _planes(
             continue  # much the same points as a plane already kept
         normal, origin = normals[h], p0[h]
         if np.count_nonzero(mask) >= 3:
-            centre = points[mask].mean(axis=0)
-            _, vectors = np.linalg.eigh(np.cov((points[mask] - centre).T))
-            refit = vectors[:, 0]
+            refit, centre = _least_squares_plane(points[mask])
             if abs(float(refit @ up)) <= MAX_PLANE_TILT:
                 normal = refit * (1.0 if float(refit @ normal) >= 0.0 else -1.0)
                 origin = centre
@@ -274,9 +280,7 @@ def _in_plane(
         return ArchFit(None, int(np.count_nonzero(on)), why)
     # a plane through a strip of an arch folded nearly flat can hold an arch-like curve; the
     # plane through the curve's own points then shows the arch lying level
-    on_pts = in_plane[on]
-    _, vectors = np.linalg.eigh(np.cov((on_pts - on_pts.mean(axis=0)).T))
-    if abs(float(vectors[:, 0] @ up)) > MAX_PLANE_TILT:
+    if abs(float(_least_squares_plane(in_plane[on])[0] @ up)) > MAX_PLANE_TILT:
         return ArchFit(None, int(np.count_nonzero(on)), "the arch lies nearly level")
     a0, b0, half_width, arch_height = (float(v) for v in conic)
     offsets = np.abs((in_plane[on] - origin) @ normal)
