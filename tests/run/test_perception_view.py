@@ -155,23 +155,26 @@ def test_targets_by_score_then_nearest_the_workspace_centre():
         _part(5, [0.6, 0.0, 0.6], 0.55),
         _part(1, [0.6, 0.0, 0.6], 0.99),  # not a drawer
     ]
+    from yoeo_robot.run.refine import Refinement
+
+    def notes(applied, found_by=("network",) * 4):
+        return [
+            Refinement(np.zeros(3), a, found_by=f) for a, f in zip(applied, found_by, strict=True)
+        ]
+
     order = target_candidates(task, parts, 2, np.array([0.6, 0.0, 0.6]))
     assert order == [1, 0]
     # a part whose box its own points contradicted (refinement not applied) goes last
     snapped = [True, False, True, True]
-    order = target_candidates(task, parts, 3, np.array([0.6, 0.0, 0.6]), snapped=snapped)
+    order = target_candidates(task, parts, 3, np.array([0.6, 0.0, 0.6]), notes=notes(snapped))
     assert order == [0, 2, 1]
     # a part fitted whole to its points (a bucket handle's arch) goes first, whatever its score
-    fitted = [False, False, True, False]
-    order = target_candidates(
-        task, parts, 3, np.array([0.6, 0.0, 0.6]), snapped=snapped, fitted=fitted
-    )
+    fitted = notes(snapped, ("network", "network", "arch fit", "network"))
+    order = target_candidates(task, parts, 3, np.array([0.6, 0.0, 0.6]), notes=fitted)
     assert order == [2, 0, 1]
     # a last resort (a drawer front fitted to the drawer points) comes after all others
-    last = [False, False, True, False]
-    order = target_candidates(
-        task, parts, 3, np.array([0.6, 0.0, 0.6]), snapped=snapped, fitted=fitted, last=last
-    )
+    last = notes(snapped, ("network", "network", "front fit", "network"))
+    order = target_candidates(task, parts, 3, np.array([0.6, 0.0, 0.6]), notes=last)
     assert order == [0, 1, 2]
 
 

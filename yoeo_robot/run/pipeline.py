@@ -738,17 +738,16 @@ def target_candidates(
     limit: int,
     centre: np.ndarray,
     score_step: float = 0.1,
-    snapped: list[bool] | None = None,
-    fitted: list[bool] | None = None,
-    last: list[bool] | None = None,
+    notes: list[Any] | None = None,
 ) -> list[int]:
-    """Indices of the parts of the task's class to plan on, in order: those fitted whole to
-    their points first (``fitted``: a bucket handle's arch), then those whose box was snapped
-    onto their own points (``snapped``, from the refinement: a box its points contradict is
+    """Indices of the parts of the task's class to plan on, in order, by what the refinement
+    says of each (``notes``, one :class:`~yoeo_robot.run.refine.Refinement` per part; None:
+    no refinement ran): those fitted whole to their points first (a bucket handle's arch),
+    then those whose box was snapped onto their own points (a box its points contradict is
     the less trustworthy), then by score (in steps of ``score_step``, so that near-equal
     scores do not decide), then nearest the workspace ``centre`` (base frame [m]); the last
-    resorts (``last``: a drawer's front fitted to the drawer points) after all others; at
-    most ``limit``. Raises :class:`InputError` naming what was found when no part fits."""
+    resorts (a drawer's front fitted to the drawer points) after all others; at most
+    ``limit``. Raises :class:`InputError` naming what was found when no part fits."""
     from yoeo_robot.parts import CLASS_IDS
     from yoeo_robot.planning.policy import choose_target
 
@@ -758,9 +757,10 @@ def target_candidates(
     def key(i: int) -> tuple[float, float, float, float, float]:
         part = parts[i]
         score_bin = float(np.floor(float(part.score) / score_step + 1e-9))
-        unsnapped = 0.0 if snapped is None or snapped[i] else 1.0
-        unfitted = 0.0 if fitted is not None and fitted[i] else 1.0
-        resort = 1.0 if last is not None and last[i] else 0.0
+        note = None if notes is None else notes[i]
+        unsnapped = 0.0 if note is None or note.applied else 1.0
+        unfitted = 0.0 if note is not None and note.fitted else 1.0
+        resort = 1.0 if note is not None and note.last_resort else 0.0
         distance = float(np.linalg.norm(np.asarray(part.t) - centre))
         return resort, unfitted, unsnapped, -score_bin, distance
 
@@ -1067,9 +1067,7 @@ def run_once(
                 parts_base,
                 config.planning.max_targets,
                 config.segmentation.workspace.centre,
-                snapped=[r.applied for r in refinements] if refinements else None,
-                fitted=[r.fitted for r in refinements] if refinements else None,
-                last=[r.found_by == "front fit" for r in refinements] if refinements else None,
+                notes=refinements or None,
             )
             box_for = None
             if config.planning.object_box:

@@ -116,6 +116,11 @@ class Refinement:
         """The part was fitted whole to its points rather than snapped."""
         return self.found_by == "arch fit"
 
+    @property
+    def last_resort(self) -> bool:
+        """The part stands in for the network's when those fail: planned on after them."""
+        return self.found_by == "front fit"
+
     def to_dict(self) -> dict:
         return {
             "shift_m": np.round(self.shift_m, 5).tolist(),
