@@ -26,6 +26,18 @@ def _config(tmp_path: Path, **fields) -> RunConfig:
     return RunConfig(**fields)
 
 
+def _oracle(tmp_path: Path, calibration: Path, **fields) -> RunConfig:
+    """A run on the scene's labelled parts (the stages after perception alone), with
+    ``calibration``; a drawer task unless ``fields`` say otherwise."""
+    fields.setdefault("task", "drawer")
+    return _config(
+        tmp_path,
+        calibration=str(calibration),
+        perception=PerceptionConfig(oracle=True),
+        **fields,
+    )
+
+
 def _events(run_dir: Path) -> list[dict]:
     return [json.loads(line) for line in (run_dir / "events.jsonl").read_text().splitlines()]
 
@@ -35,13 +47,11 @@ def _result(run_dir: Path) -> dict:
 
 
 def test_drawer_on_the_mock_arm(tmp_path, sim_calibration):
-    config = _config(
+    config = _oracle(
         tmp_path,
-        task="drawer",
+        sim_calibration,
         source="sim:0",
         mode="mock",
-        calibration=str(sim_calibration),
-        perception=PerceptionConfig(oracle=True),
     )
     outcome = run_task(config)
     report = outcome.report
@@ -93,13 +103,12 @@ def test_drawer_on_the_mock_arm(tmp_path, sim_calibration):
 
 
 def test_dry_run_plans_and_draws_without_an_arm(tmp_path, sim_calibration):
-    config = _config(
+    config = _oracle(
         tmp_path,
+        sim_calibration,
         task="hinge_handle",
         source="sim:1",
         mode="dry-run",
-        calibration=str(sim_calibration),
-        perception=PerceptionConfig(oracle=True),
     )
     outcome = run_task(config)
     assert outcome.status == "ok", outcome.report.get("error")
@@ -206,13 +215,11 @@ def test_corrupt_input_file(tmp_path):
     broken.write_bytes(b"PK\x03\x04garbage")
     calibration = write_test_calibration(tmp_path / "cal.yaml", np.eye(4), serial="x")
     outcome = run_task(
-        _config(
+        _oracle(
             tmp_path,
-            task="drawer",
+            calibration,
             source=f"file:{broken}",
             mode="dry-run",
-            calibration=str(calibration),
-            perception=PerceptionConfig(oracle=True),
         )
     )
     _fails(outcome, "capture", 3, "broken.npz", "not a readable .npz")
@@ -223,13 +230,11 @@ def test_no_object_in_the_workspace(tmp_path):
         tmp_path / "cal.yaml", read_scene(SAMPLE).meta, (2.2, 0.0, 0.0)
     )
     outcome = run_task(
-        _config(
+        _oracle(
             tmp_path,
-            task="drawer",
+            calibration,
             source=f"file:{SAMPLE}",
             mode="dry-run",
-            calibration=str(calibration),
-            perception=PerceptionConfig(oracle=True),
         )
     )
     _fails(outcome, "segment", 3, "no object in the workspace box")
@@ -239,13 +244,12 @@ def test_no_object_in_the_workspace(tmp_path):
 def test_no_part_of_the_task_class_lists_what_was_found(tmp_path):
     calibration = sample_calibration(tmp_path / "cal.yaml", read_scene(SAMPLE).meta)
     outcome = run_task(
-        _config(
+        _oracle(
             tmp_path,
+            calibration,
             task="hinge_handle",
             source=f"file:{SAMPLE}",
             mode="dry-run",
-            calibration=str(calibration),
-            perception=PerceptionConfig(oracle=True),
             pictures=False,
         )
     )
@@ -256,13 +260,11 @@ def test_target_out_of_reach_is_a_safety_refusal(tmp_path):
     calibration = sample_calibration(
         tmp_path / "cal.yaml", read_scene(SAMPLE).meta, (1.6, 0.0, 0.0)
     )
-    config = _config(
+    config = _oracle(
         tmp_path,
-        task="drawer",
+        calibration,
         source=f"file:{SAMPLE}",
         mode="dry-run",
-        calibration=str(calibration),
-        perception=PerceptionConfig(oracle=True),
         pictures=False,
     )
     config.segmentation.workspace.max_m = (2.5, 0.75, 1.3)
@@ -281,14 +283,12 @@ def test_driver_library_not_found(tmp_path, sim_calibration):
     driver = tmp_path / "arm.yaml"
     driver.write_text("type: kinova_usb\nlibrary_path: /nonexistent/USBCommandLayerUbuntu.so\n")
     outcome = run_task(
-        _config(
+        _oracle(
             tmp_path,
-            task="drawer",
+            sim_calibration,
             mode="real",
             driver=str(driver),
             source="sim:0",
-            calibration=str(sim_calibration),
-            perception=PerceptionConfig(oracle=True),
         )
     )
     _fails(outcome, "connect", 3, "Kinova SDK library not found", "library_path")
@@ -311,14 +311,12 @@ def emulator_sdk(tmp_path_factory) -> Path:
 def test_a_real_arm_never_moves_without_confirmation(tmp_path, sim_calibration, emulator_sdk):
     driver = tmp_path / "arm.yaml"
     driver.write_text(f"type: kinova_usb\nlibrary_path: {emulator_sdk}\n")
-    config = _config(
+    config = _oracle(
         tmp_path,
-        task="drawer",
+        sim_calibration,
         source="sim:0",
         mode="real",
         driver=str(driver),
-        calibration=str(sim_calibration),
-        perception=PerceptionConfig(oracle=True),
         pictures=False,
     )
     outcome = run_task(config, confirm=None)
@@ -335,13 +333,11 @@ def test_rerun_without_its_extra_is_a_clear_setup_error(tmp_path, sim_calibratio
 
     if importlib.util.find_spec("rerun") is not None:
         pytest.skip("rerun-sdk is installed")
-    config = _config(
+    config = _oracle(
         tmp_path,
-        task="drawer",
+        sim_calibration,
         mode="dry-run",
-        calibration=str(sim_calibration),
         rerun=str(tmp_path / "run.rrd"),
-        perception=PerceptionConfig(oracle=True),
     )
     outcome = run_task(config)
     _fails(outcome, "setup", 3, "rerun-sdk", "yoeo-robot[viz]")
@@ -366,13 +362,11 @@ def test_an_internal_error_still_finishes_the_record_and_a_batch_goes_on(
         return real(*args, **kwargs)
 
     monkeypatch.setattr(pipeline, "_segment", flaky)
-    config = _config(
+    config = _oracle(
         tmp_path,
-        task="drawer",
+        sim_calibration,
         source="sim:0",
         mode="mock",
-        calibration=str(sim_calibration),
-        perception=PerceptionConfig(oracle=True),
     )
     summary = run_trials(config, 3, 0)
     assert summary["trials"] == 3 and summary["successes"] == 2
