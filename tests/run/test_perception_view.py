@@ -178,13 +178,13 @@ def test_targets_by_score_then_nearest_the_workspace_centre():
     assert order == [0, 1, 2]
 
 
-def test_the_arch_fit_is_offered_the_objects_handle_and_lid_points():
-    """A handle leaning toward the camera is often labelled as a lid: the arch fit gets both,
-    from the object's points only (the view also holds some of the table around it)."""
+def test_the_fits_are_offered_the_objects_points_only():
+    """The view also holds some of the table around the object: the arch fit gets the
+    object's points with their labels, a front fit those labelled drawer."""
     from types import SimpleNamespace
 
     from yoeo_robot.parts import CLASS_IDS
-    from yoeo_robot.run.pipeline import ARCH_LABELS, _labelled
+    from yoeo_robot.run.pipeline import ARCH_LABELS, _labelled, _object_labels
 
     view = np.array([10, 11, 12, 13, 14, 15])
     labels = np.array(
@@ -192,6 +192,9 @@ def test_the_arch_fit_is_offered_the_objects_handle_and_lid_points():
         + [CLASS_IDS["hinge_lid"], CLASS_IDS["slider_drawer"]]
     )
     segmentation = SimpleNamespace(object_index=np.array([10, 11, 12, 14, 15]))  # not 13
+    seen, seen_labels = _object_labels(view, labels, segmentation)
+    assert seen.tolist() == [10, 11, 12, 14, 15]
+    assert seen_labels.tolist() == labels[[0, 1, 2, 4, 5]].tolist()
     assert _labelled(view, labels, segmentation, ARCH_LABELS).tolist() == [10, 11, 14]
     assert _labelled(view, labels, segmentation, ("hinge_handle",)).tolist() == [10]
 

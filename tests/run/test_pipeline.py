@@ -102,6 +102,21 @@ def test_drawer_on_the_mock_arm(tmp_path, sim_calibration):
     assert _result(run)["status"] == "ok" and "plan" in _result(run)["files"]
 
 
+def test_a_bucket_handle_is_raised_on_the_shipped_models_labels(tmp_path, sim_calibration):
+    """The shipped model's labels, through the arch fit: the handle is grasped at its apex
+    and raised about its pivots (checked against the simulated truth)."""
+    config = _config(
+        tmp_path, calibration=str(sim_calibration), task="hinge_handle", source="sim:0",
+        mode="mock", pictures=False,
+    )  # fmt: skip
+    outcome = run_task(config)
+    report = outcome.report
+    assert outcome.status == "ok", report.get("error")
+    assert report["sim_check"]["success"], report["sim_check"]["message"]
+    target = report["parts"][report["target"]["index"]]
+    assert target["class_name"] == "hinge_handle" and target["found_by"] == "arch fit"
+
+
 def test_dry_run_plans_and_draws_without_an_arm(tmp_path, sim_calibration):
     config = _oracle(
         tmp_path,

@@ -1,29 +1,27 @@
-"""A bucket handle's arch fitted to the points the network labelled as handle (or as lid, a
-handle leaning toward the camera often reads as one): its plane, then the half-ellipse in
-that plane whose axes are the pivot line and its normal.
+"""A bucket or basket handle (a bail) fitted to the object's points with the container as its
+frame: the arch hangs from two pivots on opposite sides of the container, so the middle of
+its pivot line stands on the container's vertical axis, a little under or over its rim.
 
 The network's pose for a thin arch is often far off (it sees a few hundred points of a wire,
-and splits them into several instances, each with its own guess), while the arch's shape is
-plain in the points: a curve in one plane, symmetric about the middle of its pivot line,
-standing on it. A bucket on the table hangs its handle from level pivots, so the pivot line
-is the plane's horizontal direction; in the plane, the arch is an axis-aligned ellipse
-through both pivots, centred on the pivot line. Fitting it gives the pivot line (the joint)
-and the apex (the grasp) from every point of the arch at once, even where the network got
-the pose wrong, and the legs' hidden ends do not matter.
+and splits them into several instances, each with its own guess), and its labels are loose:
+they give the handle some of the rim and the wall, and leave out much of the arch. The
+container's body (the points labelled as no part) is plainer: its top is the rim, and the
+middle of its footprint seen from above is the axis the pivots hang on. With the pivots'
+middle on that axis, two points of the arch fix the rest: the plane through them and that
+middle holds the pivot line (its level direction), and the arch in it is the half-ellipse
+centred there whose axes are the pivot line and its normal in the plane. So the fit is a
+two-point RANSAC over a few pivot heights about the rim, on the points labelled handle or lid
+and every point standing above the rim (only a handle stands there), then a least-squares
+refit of the whole arch (its middle held near the axis) on the points on its curve.
 
-Both fits are RANSAC (fixed seed) with a least-squares refit on the inliers; the three
-distinct planes through most points are tried (the network also gives the handle patches of
-the bucket's wall, some holding more points than the arch), and the arch with most points
-on its curve is kept. It is kept only when the arch is plainly seen: most points in the plane
-above the pivot line lie on the curve, the curve's points run over its top and down a leg
-to 3/4 of its height (or, when no plane holds such an arch, to half of it: the legs are
-often hidden), its size is a handle's, and the plane through its own points is not level (a
-handle folded over the rim). Otherwise nothing is returned and the network's estimates are
-used as before.
+Points on the rim's band count for little (:data:`RIM_WEIGHT`): a rim the network labelled
+handle is a level ring of many points, around the same axis, that an arch fitted flat along
+it would otherwise take. A level plane is never the arch's (a handle folded flat over the
+opening is left to the network), and the arch must be a handle's size and shape.
 
-Frames: points and the result in the base frame (``up`` the world's up), metres. The result
-is in the hinge_handle's box frame: x along the pivot line, z from it toward the apex, the
-pivot line on the box's bottom edge (the class prior's joint).
+Frames: points and the result in the base frame (z up), metres. The result is in the
+hinge_handle's box frame: x along the pivot line, z from it toward the apex, the pivot line
+on the box's bottom edge (the class prior's joint).
 """
 
 from __future__ import annotations
@@ -32,269 +30,270 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from yoeo_robot.geometry import plane_hypotheses
 from yoeo_robot.parts import CLASS_IDS, PartEstimate
 
-__all__ = ["ArchFit", "fit_arch"]
+__all__ = ["ArchFit", "fit_arch", "rim_height"]
 
+UP = np.array([0.0, 0.0, 1.0])
+RIM_SLICE_M = 0.005
+"""The body is cut into level slices this thick ..."""
+RIM_CELL_M = 0.01
+"""... each measured by the cells of this size it covers seen from above; the rim tops the
+highest slice covering at least ..."""
+RIM_SHARE = 0.5
+"""... this share of what the slices typically cover (their 75th percentile): a wall's slice
+runs around the whole body, while one through a handle the network left unlabelled (given
+to the body) crosses it on a line or two."""
+RIM_PERCENTILE = 99.0
+"""The rim's height: this percentile of the heights of the body points up to that slice."""
+ABOVE_RIM_M = 0.008
+"""Points standing this far above the rim are candidates whatever their label."""
+PIVOT_HEIGHTS_M = np.arange(-0.06, 0.0351, 0.005)
+"""The pivot line's heights tried, from the rim: a bucket hangs its handle from ears under
+its lip, a basket from posts over its walls."""
+RIM_BAND_M = (-0.012, 0.006)
+"""Points between these heights from the rim lie on its band ..."""
+RIM_WEIGHT = 0.2
+"""... and count this much toward an arch's support."""
 PLANE_BAND_M = 0.008
 """A point within this of the arch's plane is in it (a flat strap stands up to 2.5 cm wide
 across it; its near face is what the camera sees)."""
+CURVE_BAND_M = 0.006
+"""A point in the plane within this of the half-ellipse is on the arch."""
 MAX_PLANE_TILT = 0.95
 """|normal . up| of the arch's plane stays below this: a handle folded flat lies on the rim
-and its plane is not told from the rim's; a plane this level is not taken."""
-CURVE_BAND_M = 0.006
-"""A point within this of the fitted ellipse is on the arch."""
-MIN_ON_CURVE = 0.6
-"""Share of the in-plane points above the pivot line that must lie on the fitted curve ..."""
-BELOW_PIVOTS_M = 0.02
-"""... counting those down to this below it (the legs' ends)."""
+and its plane is not told from the rim's."""
 SEMI_AXES_M = ((0.05, 0.40), (0.03, 0.40))
 """Plausible half-width (pivot to middle) and height of an arch [m]."""
-HEIGHT_SPAN = (0.75, 1.3)
-"""The curve's points span this share of its height (from the pivots' level to the apex) ..."""
-SHORT_SPAN = 0.5
-"""... or, when no arch in any plane passes that, this share, with at least
-:data:`SHORT_MIN_POINTS` on the curve: legs hidden behind the bucket or in its ears leave
-only the top of the arch seen, whose curve still puts the apex right (and the pivots, if
-anything, low: a swing about a lower pivot sweeps more than asked, not less)."""
-SHORT_MIN_POINTS = 60
-MAX_ASPECT = 1.3
-"""An arch stands at most this many times its half-width tall (a bucket's bail is about a
-half circle, a basket's handle at most a little taller): a free ellipse through the top and
-one leg of an arch is otherwise often drawn far taller than the arch, its pivots far below."""
-PLANES = 3
-"""Distinct candidate planes tried, the one through most points first; the arch kept is the
-one with most points on its curve."""
-DISTINCT_OVERLAP = 0.5
-"""A candidate plane sharing more than this share of its points with one kept is not distinct."""
-MIN_POINTS = 40
-"""Fewer handle points than this are not fitted."""
-_SECTORS = 6
-"""The half-ellipse is cut into this many equal angular sectors (pivot to pivot)."""
-MIN_SECTORS = 4
-"""At least this many sectors, one of the outermost (a leg, down to the pivots' level) among
-them, hold three or more points of the curve; the ellipse's symmetry gives the other leg
-(the bucket often hides one)."""
+ASPECT = (0.5, 1.3)
+"""An arch stands this many times its half-width tall: a bail leaves a hand room under it,
+and is about a half circle (a basket's at most a little taller)."""
+MIN_SPAN = 0.5
+"""The points on an arch's curve span at least this share of its height, from the pivots'
+level up: a curve through the top of the arch alone (a handle folded flat, crossed by a
+tilted plane) does not show where its pivots are."""
+PIVOT_MARGIN_M = 0.01
+"""The pivot line is placed this much under the fitted one (in the arch's plane, away from
+the apex, which stays): the pivots' height is the least seen part of the fit (the legs' ends
+hide behind the body or in its ears), and it errs both ways. A swing about a line a little
+low sweeps a little more than asked (about 2 deg per cm for a 15 cm arch) and leaves the
+true circle by a few millimetres; one about a line too high sweeps less than asked."""
+HYPOTHESES = 400
+"""Point pairs drawn per pivot height."""
+MIN_POINTS = 30
+"""Fewer candidate points than this are not fitted, and a fit holds at least this many on
+its curve."""
+MIN_BODY_POINTS = 50
+"""Fewer body points than this place no rim or axis."""
+CENTRE_PRIOR = 0.3
+"""Weight (per square root of the points on the curve) of the refit's pull of the pivots'
+middle toward the footprint's axis, per metre of offset against a point's metre of
+misfit."""
+_LOSS_SCALE_M = 0.004
+"""Residual scale of the refit's robust loss."""
 
 
 @dataclass(frozen=True)
 class ArchFit:
-    """What :func:`fit_arch` found: the part (None when the fit is not kept), the number of
-    points on the curve, why it was not kept (or why it is ``short``: kept with only the top
-    of the arch seen, :data:`SHORT_SPAN`), and the indices (into the points given) of the
+    """What :func:`fit_arch` found: the part (None when no arch is kept), the number of
+    points on its curve, why none was kept, and the indices (into the points given) of the
     points on the curve."""
 
     part: PartEstimate | None
     on_curve: int = 0
     reason: str = ""
     inliers: np.ndarray | None = None
-    short: bool = False
 
 
-def _least_squares_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(unit normal, centre) of the least-squares plane through ``points`` (M >= 3, 3): the
-    direction of least variance about their mean."""
-    centre = points.mean(axis=0)
-    _, vectors = np.linalg.eigh(np.cov((points - centre).T))
-    return vectors[:, 0], centre
+@dataclass(frozen=True)
+class _Arch:
+    middle: np.ndarray  # the pivots' middle (3,)
+    along: np.ndarray  # the pivot line, level (3,)
+    rise: np.ndarray  # in the arch's plane, normal to the pivot line, up-going (3,)
+    half_width: float
+    height: float
+
+    @property
+    def normal(self) -> np.ndarray:
+        return np.cross(self.along, self.rise)
+
+    def on_curve(self, points: np.ndarray) -> np.ndarray:
+        q = points - self.middle
+        x, y = q @ self.along, q @ self.rise
+        radial = np.hypot(x / self.half_width, y / self.height)
+        near = np.abs(radial - 1.0) * min(self.half_width, self.height) < CURVE_BAND_M
+        return near & (np.abs(q @ self.normal) < PLANE_BAND_M) & (y > -CURVE_BAND_M)
 
 
-def _planes(
-    points: np.ndarray, up: np.ndarray, rng: np.random.Generator, hypotheses: int, count: int
-) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(normal, point on it) of up to ``count`` distinct planes that are not near level, the
-    one through most points first, each refitted by least squares on its inliers."""
-    n = len(points)
-    normals, p0 = plane_hypotheses(points, rng, hypotheses)
-    level = np.abs(normals @ up) <= MAX_PLANE_TILT
-    normals, p0 = normals[level], p0[level]
-    if len(normals) == 0:
-        return []
-    dist = np.abs(np.einsum("hk,nk->hn", normals, points) - np.sum(normals * p0, axis=1)[:, None])
-    inlying = dist < PLANE_BAND_M
-    order = np.argsort(-np.count_nonzero(inlying, axis=1), kind="stable")
-    out: list[tuple[np.ndarray, np.ndarray]] = []
-    taken = np.zeros(n, dtype=bool)
-    for h in order:
-        if len(out) == count:
-            break
-        mask = inlying[h]
-        if np.count_nonzero(mask & taken) > DISTINCT_OVERLAP * np.count_nonzero(mask):
-            continue  # much the same points as a plane already kept
-        normal, origin = normals[h], p0[h]
-        if np.count_nonzero(mask) >= 3:
-            refit, centre = _least_squares_plane(points[mask])
-            if abs(float(refit @ up)) <= MAX_PLANE_TILT:
-                normal = refit * (1.0 if float(refit @ normal) >= 0.0 else -1.0)
-                origin = centre
-        out.append((normal, origin))
-        taken |= mask
-    return out
+def _sized(half_width: np.ndarray, height: np.ndarray) -> np.ndarray:
+    (wa_lo, wa_hi), (h_lo, h_hi) = SEMI_AXES_M
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(half_width) & np.isfinite(height)
+        ok &= (half_width > wa_lo) & (half_width < wa_hi) & (height > h_lo) & (height < h_hi)
+        ok &= (height >= ASPECT[0] * half_width) & (height <= ASPECT[1] * half_width)
+    return ok
 
 
-def _conics(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Axis-aligned ellipses ``(a0, b0, A, C)`` (K,4) through sample sets a, b (K,S) by
-    least squares on ``A a^2 + C b^2 + D a + E b + F = 0``; NaN rows where it is no ellipse."""
-    design = np.stack([a * a, b * b, a, b, np.ones_like(a)], axis=-1)  # (K,S,5)
-    scale = np.maximum(np.std(design, axis=1, keepdims=True), 1e-9)
-    scale[..., -1] = 1.0
-    _, _, vt = np.linalg.svd(design / scale, full_matrices=False)
-    coef = vt[:, -1, :] / scale[:, 0, :]
-    qa, qc, qd, qe, qf = coef.T
-    out = np.full((len(coef), 4), np.nan)
-    good = qa * qc > 0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        a0 = -qd / (2 * qa)
-        b0 = -qe / (2 * qc)
-        k = qa * a0 * a0 + qc * b0 * b0 - qf
-        sa, sc = k / qa, k / qc
-    good &= (sa > 0) & (sc > 0)
-    out[good] = np.stack([a0, b0, np.sqrt(np.abs(sa)), np.sqrt(np.abs(sc))], axis=1)[good]
-    return out
+def _hypotheses(q: np.ndarray, pairs: np.ndarray):
+    """The arches through each pair of points ``q`` (relative to a pivots' middle): (along,
+    rise, normal, half-width, height) of the pairs that give an arch-sized one, as arrays."""
+    qi, qj = q[pairs[:, 0]], q[pairs[:, 1]]
+    normal = np.cross(qi, qj)
+    size = np.linalg.norm(normal, axis=1)
+    keep = size > 1e-6
+    normal = normal / np.maximum(size, 1e-12)[:, None]
+    keep &= np.abs(normal[:, 2]) < MAX_PLANE_TILT
+    along = np.cross(normal, UP)
+    along /= np.maximum(np.linalg.norm(along, axis=1), 1e-12)[:, None]
+    rise = np.cross(along, normal)
+    rise *= np.where(rise[:, 2:3] < 0.0, -1.0, 1.0)
+    normal = np.cross(along, rise)
+    xi, yi = np.sum(qi * along, 1), np.sum(qi * rise, 1)
+    xj, yj = np.sum(qj * along, 1), np.sum(qj * rise, 1)
+    # x^2 / a^2 + y^2 / c^2 = 1 through both points, solved for 1/a^2 and 1/c^2
+    det = xi**2 * yj**2 - xj**2 * yi**2
+    with np.errstate(invalid="ignore", divide="ignore"):
+        det = np.where(np.abs(det) > 1e-14, det, np.nan)
+        half_width = 1.0 / np.sqrt((yj**2 - yi**2) / det)
+        height = 1.0 / np.sqrt((xi**2 - xj**2) / det)
+    keep &= (yi > 0.0) & (yj > 0.0) & _sized(half_width, height)
+    return along[keep], rise[keep], normal[keep], half_width[keep], height[keep]
 
 
-def _on_curve(a: np.ndarray, b: np.ndarray, conics: np.ndarray) -> np.ndarray:
-    """(K,N) mask of the points within CURVE_BAND_M of each ellipse's upper half."""
-    a0, b0, sa, sc = (conics[:, i : i + 1] for i in range(4))
-    radial = np.hypot((a[None] - a0) / sa, (b[None] - b0) / sc)
-    near = np.abs(radial - 1.0) * np.minimum(sa, sc) < CURVE_BAND_M
-    return near & (b[None] > b0 - CURVE_BAND_M)
+def _best_arch(
+    cand: np.ndarray, axis_xy: np.ndarray, rim: float, rng: np.random.Generator, hypotheses: int
+) -> _Arch | None:
+    """The RANSAC arch with most (weighted) points of ``cand`` on its curve, its pivots'
+    middle on the vertical through ``axis_xy`` at one of :data:`PIVOT_HEIGHTS_M` from
+    ``rim``."""
+    h = cand[:, 2] - rim
+    weight = np.where((h > RIM_BAND_M[0]) & (h < RIM_BAND_M[1]), RIM_WEIGHT, 1.0)
+    best, best_support = None, 0.0
+    for dz in PIVOT_HEIGHTS_M:
+        middle = np.array([axis_xy[0], axis_xy[1], rim + dz])
+        q = cand - middle
+        along, rise, normal, a, c = _hypotheses(q, rng.integers(0, len(cand), (hypotheses, 2)))
+        if len(a) == 0:
+            continue
+        x, y = q @ along.T, q @ rise.T  # (N, K)
+        radial = np.hypot(x / a, y / c)
+        on = np.abs(radial - 1.0) * np.minimum(a, c) < CURVE_BAND_M
+        on &= (np.abs(q @ normal.T) < PLANE_BAND_M) & (y > -CURVE_BAND_M)
+        span = np.max(np.where(on, y, -np.inf), axis=0) - np.min(np.where(on, y, np.inf), axis=0)
+        support = np.where(span >= MIN_SPAN * c, weight @ on, 0.0)
+        k = int(np.argmax(support))
+        if support[k] > best_support:
+            best_support = float(support[k])
+            best = _Arch(middle, along[k], rise[k], float(a[k]), float(c[k]))
+    return best
+
+
+def _refit(arch: _Arch, points: np.ndarray, axis_xy: np.ndarray) -> _Arch:
+    """The arch refitted by robust least squares to ``points`` (those on its curve): its
+    middle, pivot line's direction and height, lean and semi-axes; the middle held near the
+    vertical through ``axis_xy`` (:data:`CENTRE_PRIOR`)."""
+    from scipy.optimize import least_squares
+
+    side = np.cross(UP, arch.along)  # level, normal to the pivot line
+
+    def arch_of(x: np.ndarray) -> _Arch:
+        cx, cy, cz, yaw, lean, a, c = x
+        along = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+        rise = np.cos(lean) * UP + np.sin(lean) * np.cross(UP, along)
+        return _Arch(np.array([cx, cy, cz]), along, rise, float(a), float(c))
+
+    prior = CENTRE_PRIOR * np.sqrt(len(points))
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        f = arch_of(x)
+        q = points - f.middle
+        radial = np.hypot(q @ f.along / f.half_width, q @ f.rise / f.height)
+        return np.concatenate(
+            [
+                q @ f.normal,
+                (radial - 1.0) * min(f.half_width, f.height),
+                prior * (x[:2] - axis_xy),
+            ]
+        )
+
+    x0 = np.array(
+        [
+            *arch.middle,
+            np.arctan2(arch.along[1], arch.along[0]),
+            np.arctan2(float(arch.rise @ side), float(arch.rise[2])),
+            arch.half_width,
+            arch.height,
+        ]
+    )
+    x = least_squares(residuals, x0, loss="soft_l1", f_scale=_LOSS_SCALE_M).x
+    return arch_of(x)
+
+
+def rim_height(body: np.ndarray) -> float:
+    """The height of the rim of a container whose body points (N,3, base frame) are given
+    (:data:`RIM_SLICE_M` to :data:`RIM_PERCENTILE`)."""
+    z = body[:, 2]
+    level = np.floor((z - z.min()) / RIM_SLICE_M).astype(np.int64)
+    ij = np.floor(body[:, :2] / RIM_CELL_M).astype(np.int64)
+    ij -= ij.min(axis=0)
+    cols = int(ij[:, 1].max()) + 1
+    rows = int(ij[:, 0].max()) + 1
+    cells = np.unique((level * rows + ij[:, 0]) * cols + ij[:, 1]) // (rows * cols)
+    covered = np.bincount(cells, minlength=int(level.max()) + 1)
+    enough = RIM_SHARE * np.percentile(covered[covered > 0], 75)
+    top = int(np.flatnonzero(covered >= enough).max())
+    return float(np.percentile(z[level <= top], RIM_PERCENTILE))
 
 
 def fit_arch(
     points: np.ndarray,
-    up: np.ndarray,
+    handle: np.ndarray,
+    body: np.ndarray,
     *,
     score: float = 1.0,
     seed: int = 0,
-    hypotheses: int = 300,
-    planes: int = PLANES,
+    hypotheses: int = HYPOTHESES,
 ) -> ArchFit:
-    """The bucket handle whose arch runs through ``points`` (M,3), those labelled as handle
-    (base frame), as a hinge_handle part with ``score`` (see the module docstring)."""
+    """The bucket handle of the object whose points (N,3, base frame) are ``points``, of
+    which ``handle`` (N, bool) are labelled handle or lid and ``body`` (N, bool) as no part,
+    as a hinge_handle part with ``score`` (see the module docstring)."""
+    from yoeo_robot.segmentation.tabletop import object_centre
+
     pts = np.asarray(points, dtype=float)
-    if len(pts) < MIN_POINTS:
-        return ArchFit(None, reason=f"{len(pts)} handle points (need {MIN_POINTS})")
-    up = np.asarray(up, dtype=float) / np.linalg.norm(up)
-    rng = np.random.default_rng(seed)
-    found = _planes(pts, up, rng, hypotheses, planes)
-    if not found:
-        return ArchFit(None, reason="no plane of the arch")
-    fits = [_in_plane(pts, normal, origin, up, rng, hypotheses, score) for normal, origin in found]
-    kept = [f for f in fits if f.part is not None and not f.short]
-    if not kept:  # only the top of the arch seen: the best such fit
-        kept = [f for f in fits if f.part is not None]
-    if kept:
-        return max(kept, key=lambda f: f.on_curve)
-    return next(f for f in fits if f.part is None)
-
-
-def _sized(conics: np.ndarray) -> np.ndarray:
-    """(K,) mask of the ellipses (K,4) of an arch's size and shape (:data:`SEMI_AXES_M`,
-    :data:`MAX_ASPECT`)."""
-    (wa_lo, wa_hi), (h_lo, h_hi) = SEMI_AXES_M
-    with np.errstate(invalid="ignore"):
-        sized = np.all(np.isfinite(conics), axis=1)
-        sized &= (conics[:, 2] > wa_lo) & (conics[:, 2] < wa_hi)
-        sized &= (conics[:, 3] > h_lo) & (conics[:, 3] < h_hi)
-        sized &= conics[:, 3] <= MAX_ASPECT * conics[:, 2]
-    return sized
-
-
-def _ransac_conic(a: np.ndarray, b: np.ndarray, rng: np.random.Generator, hypotheses: int):
-    """(conic, on-curve mask) of the arch-sized ellipse through most in-plane points a, b by
-    RANSAC (:func:`_conics` on 6-point samples) and a least-squares refit on the inliers, or
-    the reason there is none."""
-    samples = rng.integers(0, len(a), size=(hypotheses, 6))
-    conics = _conics(a[samples], b[samples])
-    sized = _sized(conics)
-    if not np.any(sized):
-        return "no arch-sized curve in the plane"
-    conics = conics[sized]
-    best = int(np.argmax(np.count_nonzero(_on_curve(a, b, conics), axis=1)))
-    conic = conics[best]
-    on = _on_curve(a, b, conic[None])[0]
-    if np.count_nonzero(on) < MIN_POINTS // 2:
-        return "too few points on any curve"
-    refit = _conics(a[on][None], b[on][None])[0]
-    if _sized(refit[None])[0]:  # the refit keeps to an arch's size and shape too
-        on_refit = _on_curve(a, b, refit[None])[0]
-        if np.count_nonzero(on_refit) >= np.count_nonzero(on):
-            conic, on = refit, on_refit
-    return conic, on
-
-
-def _rejected(
-    conic: np.ndarray, on: np.ndarray, a: np.ndarray, b: np.ndarray, min_span: float
-) -> str:
-    """Why the ellipse ``conic`` with on-curve mask ``on`` is not a plainly seen arch ("" when
-    it is), its points spanning at least ``min_span`` of its height; its size and shape are
-    already an arch's (:func:`_ransac_conic`)."""
-    a0, b0, half_width, arch_height = (float(v) for v in conic)
-    # the arch stands on its pivot line: the plane's points below it (a bucket's wall, which
-    # a leaning arch's plane cuts in a hanging curve under the rim) are not the arch's
-    above = b >= b0 - BELOW_PIVOTS_M
-    share = int(np.count_nonzero(on & above)) / max(1, int(np.count_nonzero(above)))
-    if share < MIN_ON_CURVE:
-        return f"{share:.0%} of the plane's points above the pivots on the curve"
-    da, db = a[on] - a0, b[on] - b0
-    span = float(db.max() - db.min()) / arch_height
-    if not min_span <= span <= HEIGHT_SPAN[1]:
-        return f"the curve's points span {span:.2f} of its height"
-    angle = np.arctan2(db / arch_height, da / half_width)
-    counts = np.histogram(angle, bins=_SECTORS, range=(0.0, np.pi))[0]
-    if max(counts[0], counts[-1]) < 3 or np.count_nonzero(counts >= 3) < MIN_SECTORS:
-        return "the arch is not seen down a leg and over its top"
-    return ""
-
-
-def _in_plane(
-    pts: np.ndarray,
-    normal: np.ndarray,
-    origin: np.ndarray,
-    up: np.ndarray,
-    rng: np.random.Generator,
-    hypotheses: int,
-    score: float,
-) -> ArchFit:
-    """The arch in the plane through ``origin`` normal to ``normal`` (see :func:`fit_arch`)."""
-    along = np.cross(normal, up)
-    along /= np.linalg.norm(along)  # the pivot line: level, in the plane
-    height = np.cross(along, normal)
-    if float(height @ up) < 0.0:
-        height = -height  # from the pivots toward the apex: a resting handle's apex is higher
-    plane_index = np.flatnonzero(np.abs((pts - origin) @ normal) < PLANE_BAND_M)
-    in_plane = pts[plane_index]
-    if len(in_plane) < MIN_POINTS:
-        return ArchFit(None, reason=f"{len(in_plane)} points in the arch's plane")
-    a = (in_plane - origin) @ along
-    b = (in_plane - origin) @ height
-    found = _ransac_conic(a, b, rng, hypotheses)
-    if isinstance(found, str):
-        return ArchFit(None, reason=found)
-    conic, on = found
-    why = _rejected(conic, on, a, b, HEIGHT_SPAN[0])
-    short = bool(why) and not _rejected(conic, on, a, b, SHORT_SPAN)
-    if why and not (short and np.count_nonzero(on) >= SHORT_MIN_POINTS):
-        return ArchFit(None, int(np.count_nonzero(on)), why)
-    # a plane through a strip of an arch folded nearly flat can hold an arch-like curve; the
-    # plane through the curve's own points then shows the arch lying level
-    if abs(float(_least_squares_plane(in_plane[on])[0] @ up)) > MAX_PLANE_TILT:
-        return ArchFit(None, int(np.count_nonzero(on)), "the arch lies nearly level")
-    a0, b0, half_width, arch_height = (float(v) for v in conic)
-    offsets = np.abs((in_plane[on] - origin) @ normal)
+    handle, body = np.asarray(handle, dtype=bool), np.asarray(body, dtype=bool)
+    if np.count_nonzero(body) < MIN_BODY_POINTS:
+        return ArchFit(None, reason=f"{np.count_nonzero(body)} body points to place the pivots")
+    rim = rim_height(pts[body])
+    axis_xy = object_centre(pts[body & (pts[:, 2] < rim + 0.005)])[:2]
+    index = np.flatnonzero(handle | (pts[:, 2] > rim + ABOVE_RIM_M))
+    if len(index) < MIN_POINTS:
+        return ArchFit(None, reason=f"{len(index)} handle points (need {MIN_POINTS})")
+    cand = pts[index]
+    arch = _best_arch(cand, axis_xy, rim, np.random.default_rng(seed), hypotheses)
+    if arch is None:
+        return ArchFit(None, reason="no arch-sized curve through the pivots' middle")
+    on = arch.on_curve(cand)
+    refit = _refit(arch, cand[on], axis_xy)
+    on_refit = refit.on_curve(cand)
+    sized = _sized(np.array(refit.half_width), np.array(refit.height))
+    if sized and abs(float(refit.normal[2])) < MAX_PLANE_TILT:
+        if np.count_nonzero(on_refit) >= 0.9 * np.count_nonzero(on):
+            arch, on = refit, on_refit
+    count = int(np.count_nonzero(on))
+    if count < MIN_POINTS:
+        return ArchFit(None, count, f"{count} points on the best arch (need {MIN_POINTS})")
+    offsets = np.abs((cand[on] - arch.middle) @ arch.normal)
     bar = float(np.clip(2.0 * np.percentile(offsets, 90), 0.004, 0.03))
-    pivot_mid = origin + a0 * along + b0 * height
-    R = np.stack([along, np.cross(height, along), height], axis=1)
-    extents = np.array([2.0 * half_width, bar, arch_height])
+    R = np.stack([arch.along, np.cross(arch.rise, arch.along), arch.rise], axis=1)
+    height = arch.height + PIVOT_MARGIN_M
+    extents = np.array([2.0 * arch.half_width, bar, height])
     part = PartEstimate(
         class_id=CLASS_IDS["hinge_handle"],
         score=float(score),
         R=R,
-        t=pivot_mid + height * arch_height / 2.0,
+        t=arch.middle + arch.rise * (arch.height - height / 2.0),
         scale=float(np.linalg.norm(extents)),
         extents=extents,
         frame="base",
     ).with_prior_joint()
-    return ArchFit(part, int(np.count_nonzero(on)), why, plane_index[on], short=short)
+    return ArchFit(part, count, "", index[on])

@@ -549,16 +549,18 @@ def _refine(
     parts_base: list[Any],
     base_T_camera: np.ndarray,
     object_index: np.ndarray,
-    handle_index: np.ndarray | None = None,
+    labelled: tuple[np.ndarray, np.ndarray] | None = None,
     front_index: np.ndarray | None = None,
 ):
     """Snap each part's grasped faces onto its own points (:mod:`yoeo_robot.run.refine`); a
     snapped drawer's handle found from the points standing off its front is added after the
     parts (:func:`~yoeo_robot.run.refine.panel_handle`), and so is a bucket handle's arch
-    fitted to the object's points labelled as one of :data:`ARCH_LABELS` (``handle_index``,
-    into the capture; :mod:`yoeo_robot.run.arch`), and a drawer's front fitted to those
-    labelled drawer (``front_index``; :mod:`yoeo_robot.run.front`) with the handle standing
-    off it: the last resort, for when the network's drawers fail."""
+    fitted to the object's points with their labels (``labelled``: the indices into the
+    capture of the object's points the network saw, and its label of each;
+    :mod:`yoeo_robot.run.arch`: those labelled as one of :data:`ARCH_LABELS` or standing
+    above the rim of the body, those labelled as no part), and a drawer's front fitted to
+    those labelled drawer (``front_index``; :mod:`yoeo_robot.run.front`) with the handle
+    standing off it: the last resort, for when the network's drawers fail."""
     from yoeo_robot.parts import CLASS_IDS
     from yoeo_robot.run.arch import fit_arch
     from yoeo_robot.run.front import fit_front
@@ -602,20 +604,20 @@ def _refine(
     for i, (part, note) in enumerate(zip(refined, notes, strict=True)):
         if int(part.class_id) == CLASS_IDS["slider_drawer"] and note.applied:
             add_handle_off(part, i)
-    if handle_index is not None and len(handle_index):
-        handle_index = np.asarray(handle_index)
+    if labelled is not None and len(labelled[0]):
+        seen, labels = np.asarray(labelled[0]), np.asarray(labelled[1])
         wanted = CLASS_IDS["hinge_handle"]
         scores = [float(p.score) for p in parts_base if int(p.class_id) == wanted]
         fit = fit_arch(
-            rigid_transform(base_T_camera, capture.points[handle_index]),
-            np.array([0.0, 0.0, 1.0]),
+            rigid_transform(base_T_camera, capture.points[seen]),
+            np.isin(labels, [CLASS_IDS[n] for n in ARCH_LABELS]),
+            labels == CLASS_IDS["background"],
             score=max(scores, default=1.0),
         )
         if fit.part is not None:
             add(
-                replace(fit.part, point_index=handle_index[fit.inliers]),
-                f"arch fitted to {fit.on_curve} of the {len(handle_index)} points "
-                "labelled handle or lid",
+                replace(fit.part, point_index=seen[fit.inliers]),
+                f"arch fitted to {fit.on_curve} of the object's {len(seen)} points",
                 "arch fit",
             )
     if front_index is not None and len(front_index):
@@ -652,9 +654,9 @@ UNSNAPPED_HANDLE_SCORE = 0.25
 """A fixed handle whose box its own points contradict (its refinement not applied) keeps this
 share of its score, so the planner pulls a trusted handle first."""
 ARCH_LABELS = ("hinge_handle", "hinge_lid")
-"""The classes whose points are offered to the bucket-handle arch fit: the network often
-takes a handle leaning toward the camera over the rim for a lid. The fit itself decides (a
-lid's points fill a surface: no thin curve holds most of them, and a closed lid is level)."""
+"""The classes whose points the bucket-handle arch fit takes for the handle's (with those
+standing above the rim): the network often takes a handle leaning toward the camera over the
+rim for a lid. The fit itself decides which lie on the arch."""
 
 
 def demote_unsnapped_handles(parts: list[Any], notes: list[Any]) -> list[Any]:
@@ -710,14 +712,19 @@ def demote_drawers_on_doors(
     return out
 
 
+def _object_labels(view: np.ndarray, sem_label: np.ndarray, segmentation: Any):
+    """(indices into the capture, labels) of the object's points the network saw."""
+    view = np.asarray(view)
+    on_object = np.isin(view, np.asarray(segmentation.object_index))
+    return view[on_object], np.asarray(sem_label)[on_object]
+
+
 def _labelled(view: np.ndarray, sem_label: np.ndarray, segmentation: Any, names: tuple):
     """Indices (into the capture) of the object's view points labelled as one of ``names``."""
     from yoeo_robot.parts import CLASS_IDS
 
-    view = np.asarray(view)
-    on_object = np.isin(view, np.asarray(segmentation.object_index))
-    wanted = np.isin(np.asarray(sem_label), [CLASS_IDS[n] for n in names])
-    return view[on_object & wanted]
+    seen, labels = _object_labels(view, sem_label, segmentation)
+    return seen[np.isin(labels, [CLASS_IDS[n] for n in names])]
 
 
 def facing_direction(position: np.ndarray, camera_position: np.ndarray) -> np.ndarray:
@@ -1017,10 +1024,11 @@ def run_once(
                     parts_base,
                     res.base_T_camera,
                     segmentation.object_index,
-                    # the oracle's parts are the scene's own boxes: nothing to fit
-                    handle_index=None
-                    if config.perception.oracle
-                    else _labelled(view, prediction.sem_label, segmentation, ARCH_LABELS),
+                    # the oracle's parts are the scene's own boxes: nothing to fit; an arch
+                    # is fitted only where the task raises one
+                    labelled=None
+                    if config.perception.oracle or res.task.target_class != "hinge_handle"
+                    else _object_labels(view, prediction.sem_label, segmentation),
                     # a front stands in for a drawer only where the task pulls one
                     front_index=None
                     if config.perception.oracle or res.task.target_class != "slider_drawer"
