@@ -118,7 +118,7 @@ def test_semantic_must_match_part_class(rng):
 def test_not_a_zip(tmp_path):
     path = tmp_path / "junk.npz"
     path.write_bytes(b"this is not a zip file")
-    with pytest.raises(InputError, match=r"not a readable \.npz"):
+    with pytest.raises(InputError, match=r"not a readable \.npz scene file \(not a zip archive\)"):
         read_scene(path)
 
 

@@ -241,6 +241,8 @@ def read_scene(path: str | Path) -> Scene:
     path = Path(path)
     if not path.is_file():
         raise InputError("file not found", path=path)
+    if not zipfile.is_zipfile(path):  # np.load would take it for a pickle and say so
+        raise InputError("not a readable .npz scene file (not a zip archive)", path=path)
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {key: data[key] for key in data.files}
