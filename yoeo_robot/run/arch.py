@@ -118,11 +118,21 @@ class _Arch:
         return np.cross(self.along, self.rise)
 
     def on_curve(self, points: np.ndarray) -> np.ndarray:
-        q = points - self.middle
-        x, y = q @ self.along, q @ self.rise
-        radial = np.hypot(x / self.half_width, y / self.height)
-        near = np.abs(radial - 1.0) * min(self.half_width, self.height) < CURVE_BAND_M
-        return near & (np.abs(q @ self.normal) < PLANE_BAND_M) & (y > -CURVE_BAND_M)
+        """(N,) mask of the ``points`` on this arch's curve."""
+        arrays = (v[None] for v in (self.along, self.rise, self.normal))
+        on, _ = _on_curves(points - self.middle, *arrays, self.half_width, self.height)
+        return on[:, 0]
+
+
+def _on_curves(q, along, rise, normal, half_width, height):
+    """(N,K) mask of the points ``q`` (N,3, relative to the pivots' middle) on each of K
+    arches (their directions (K,3) and semi-axes (K,)), and their heights from the pivot
+    line in each arch's plane (N,K)."""
+    x, y = q @ along.T, q @ rise.T
+    radial = np.hypot(x / half_width, y / height)
+    on = np.abs(radial - 1.0) * np.minimum(half_width, height) < CURVE_BAND_M
+    on &= (np.abs(q @ normal.T) < PLANE_BAND_M) & (y > -CURVE_BAND_M)
+    return on, y
 
 
 def _sized(half_width: np.ndarray, height: np.ndarray) -> np.ndarray:
@@ -175,10 +185,7 @@ def _best_arch(
         along, rise, normal, a, c = _hypotheses(q, rng.integers(0, len(cand), (hypotheses, 2)))
         if len(a) == 0:
             continue
-        x, y = q @ along.T, q @ rise.T  # (N, K)
-        radial = np.hypot(x / a, y / c)
-        on = np.abs(radial - 1.0) * np.minimum(a, c) < CURVE_BAND_M
-        on &= (np.abs(q @ normal.T) < PLANE_BAND_M) & (y > -CURVE_BAND_M)
+        on, y = _on_curves(q, along, rise, normal, a, c)
         span = np.max(np.where(on, y, -np.inf), axis=0) - np.min(np.where(on, y, np.inf), axis=0)
         support = np.where(span >= MIN_SPAN * c, weight @ on, 0.0)
         k = int(np.argmax(support))
