@@ -119,6 +119,25 @@ def scene_up_vector(scene: Scene) -> np.ndarray:
     return R.T @ np.array([0.0, 0.0, 1.0])
 
 
+def _label_gap(image_size: tuple[int, int]) -> tuple[float, float]:
+    """How far apart (u, v) [px] two box labels must stand not to overlap: a label is about
+    a fifth of a 640-pixel-wide image long and a hundredth of it tall, in the zoomed panel."""
+    w = float(image_size[0])
+    return 0.12 * w, 0.018 * w
+
+
+def _free_spot(
+    x: float, y: float, placed: list[tuple[float, float]], gap: tuple[float, float]
+) -> tuple[float, float]:
+    """(x, y), or the nearest spot above it, that keeps ``gap`` from each label already
+    ``placed`` (appended to it): boxes of parts found at the same place otherwise write
+    their labels over each other."""
+    while any(abs(x - px) < gap[0] and abs(y - py) < gap[1] for px, py in placed):
+        y -= gap[1]
+    placed.append((x, y))
+    return x, y
+
+
 def _label_colors(labels: np.ndarray, color_by: str) -> np.ndarray:
     from matplotlib import colormaps
 
@@ -173,6 +192,7 @@ def draw_camera_panel(
     order = np.argsort(-points[:, 2])
     order = order[ok[order]]
     ax.scatter(uv[order, 0], uv[order, 1], c=point_colors[order], s=point_size, linewidths=0)
+    placed: list[tuple[float, float]] = []
     for box in boxes:
         corners_uv, cok = _project(box.corners(), K)
         color = CLASS_COLORS.get(box.class_id, (0, 0, 0))
@@ -185,7 +205,8 @@ def draw_camera_panel(
                 ax.plot(seg[:, 0], seg[:, 1], color=_AXIS_COLORS[i], lw=1.6)
         if box.label and cok.any():
             top = corners_uv[cok][np.argmin(corners_uv[cok, 1])]
-            ax.text(top[0], top[1] - 2, box.label, fontsize=5, color=color, ha="center")
+            x, y = _free_spot(float(top[0]), float(top[1]) - 2, placed, _label_gap(image_size))
+            ax.text(x, y, box.label, fontsize=5, color=color, ha="center")
     for line in polylines:
         seg, sok = _project(np.asarray(line.points, dtype=float), K)
         ax.plot(seg[sok, 0], seg[sok, 1], color=line.color, lw=1.8, label=line.label or None)

@@ -76,3 +76,17 @@ def test_scene_pictures(tmp_path):
     assert out.read_bytes()[:8] == PNG_MAGIC
     grid = save_scene_grid(scenes, tmp_path / "grid.png")
     assert grid.read_bytes()[:8] == PNG_MAGIC
+
+
+def test_labels_of_boxes_at_one_place_do_not_overlap():
+    """Two parts found at the same place (a network estimate and a fit to its points) get
+    their labels one above the other; a label far from the others stays where it is."""
+    from yoeo_robot.viz import _free_spot
+
+    placed: list[tuple[float, float]] = []
+    gap = (80.0, 10.0)
+    assert _free_spot(300.0, 100.0, placed, gap) == (300.0, 100.0)
+    assert _free_spot(310.0, 100.0, placed, gap) == (310.0, 90.0)
+    assert _free_spot(305.0, 100.0, placed, gap) == (305.0, 80.0)
+    assert _free_spot(500.0, 100.0, placed, gap) == (500.0, 100.0)
+    assert len(placed) == 4
