@@ -281,3 +281,41 @@ def test_a_drawer_on_the_face_of_a_better_door_is_taken_for_part_of_it():
     assert demote_drawers_on_doors(weak, applied, points)[1] is strip
     refused = [Refinement(z, False, "shift 0.3 m too large"), *applied[1:]]
     assert demote_drawers_on_doors(parts, refused, points)[1] is strip
+
+
+def test_a_drawer_grasped_by_an_upright_pull_is_taken_for_a_door():
+    """A cabinet's door the network took for a drawer: the handle on its face stands
+    upright by its edge, a door's pull. That "drawer" yields to the one with a level pull;
+    a knob (short either way) and a level bar demote nothing."""
+    from yoeo_robot.parts import CLASS_IDS, PartEstimate
+    from yoeo_robot.planning.task import load_task
+    from yoeo_robot.run.pipeline import (
+        UPRIGHT_PULL_SCORE,
+        demote_drawers_with_upright_pulls,
+        is_upright_pull,
+    )
+
+    task = load_task("drawer")
+    R = np.column_stack([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])  # faces -x
+    door_like = PartEstimate(
+        CLASS_IDS["slider_drawer"], 0.3, R, np.array([0.55, 0.0, 0.45]), 0.6,
+        np.array([0.4, 0.3, 0.35]), frame="base",
+    )  # fmt: skip
+    drawer = replace(door_like, t=np.array([0.55, 0.0, 0.12]), extents=np.array([0.4, 0.15, 0.35]))
+    # the pull's bar along its x; an upright bar has its x vertical
+    upright = np.column_stack([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+    pull = PartEstimate(
+        CLASS_IDS["line_fixed_handle"], 0.2, upright, np.array([0.36, 0.15, 0.45]), 0.1,
+        np.array([0.12, 0.02, 0.03]), frame="base",
+    )  # fmt: skip
+    level = replace(pull, R=R, t=np.array([0.36, 0.0, 0.12]))
+    knob = replace(pull, extents=np.array([0.035, 0.02, 0.03]))
+    assert is_upright_pull(pull) and not is_upright_pull(level) and not is_upright_pull(knob)
+    out = demote_drawers_with_upright_pulls([door_like, drawer, pull, level], task)
+    assert out[0].score == pytest.approx(UPRIGHT_PULL_SCORE * 0.3)
+    assert out[1] is drawer and out[2] is pull and out[3] is level
+    kept = demote_drawers_with_upright_pulls([door_like, drawer, knob, level], task)
+    assert kept[0] is door_like
+    # the lid task has no drawers to pull: nothing changes
+    lid = load_task("hinge_lid")
+    assert demote_drawers_with_upright_pulls([door_like, pull], lid)[0] is door_like

@@ -712,6 +712,50 @@ def demote_drawers_on_doors(
     return out
 
 
+UPRIGHT_PULL = (0.06, 0.8, 1.5)
+"""A handle is an upright pull, a door's (:func:`demote_drawers_with_upright_pulls`), when its
+longer side across the face is at least this long [m], runs this close to vertical (|cos| of
+its angle to up), and is this many times its shorter side."""
+UPRIGHT_PULL_SCORE = 0.25
+"""A drawer whose handle is an upright pull keeps this share of its score."""
+
+
+def is_upright_pull(part: Any) -> bool:
+    """Whether the handle ``part`` (base frame, its z the face normal) is a bar standing
+    upright (:data:`UPRIGHT_PULL`)."""
+    length, vertical, ratio = UPRIGHT_PULL
+    extents = np.asarray(part.extents, dtype=float)
+    k = 0 if extents[0] >= extents[1] else 1
+    along = np.asarray(part.R, dtype=float)[:, k]
+    return bool(
+        extents[k] >= length
+        and abs(float(along[2])) >= vertical
+        and extents[k] >= ratio * extents[1 - k]
+    )
+
+
+def demote_drawers_with_upright_pulls(parts: list[Any], task: Any) -> list[Any]:
+    """The parts with every drawer whose handle (the one the task would grasp,
+    :func:`~yoeo_robot.planning.policy.find_handle`) is an upright pull down to
+    :data:`UPRIGHT_PULL_SCORE` of its score: a drawer's pull runs level, a door's stands
+    upright by its free edge, and the network often takes a door of a cabinet for a drawer
+    (its points labelled drawer around the door's pull)."""
+    from yoeo_robot.parts import CLASS_IDS
+    from yoeo_robot.planning.policy import find_handle
+
+    if task.target_class != "slider_drawer" or task.handle is None:
+        return parts
+    drawer = CLASS_IDS["slider_drawer"]
+    out = list(parts)
+    for i, part in enumerate(parts):
+        if int(part.class_id) != drawer:
+            continue
+        handle = find_handle(task, parts, i)
+        if handle is not None and is_upright_pull(parts[handle]):
+            out[i] = replace(part, score=UPRIGHT_PULL_SCORE * float(part.score))
+    return out
+
+
 def _object_labels(view: np.ndarray, sem_label: np.ndarray, segmentation: Any):
     """(indices into the capture, labels) of the object's points the network saw."""
     view = np.asarray(view)
@@ -1034,6 +1078,8 @@ def run_once(
                     if config.perception.oracle or res.task.target_class != "slider_drawer"
                     else _labelled(view, prediction.sem_label, segmentation, ("slider_drawer",)),
                 )
+                if not config.perception.oracle:
+                    parts_base = demote_drawers_with_upright_pulls(parts_base, res.task)
                 camera_T_base = np.linalg.inv(res.base_T_camera)
                 parts_cam = [p.transformed(camera_T_base, "camera") for p in parts_base]
             state["parts_cam"] = parts_cam
