@@ -285,23 +285,22 @@ def test_a_drawer_on_the_face_of_a_better_door_is_taken_for_part_of_it():
 
 def test_a_drawer_grasped_by_an_upright_pull_is_taken_for_a_door():
     """A cabinet's door the network took for a drawer: the handle on its face stands
-    upright by its edge, a door's pull. That "drawer" yields to the one with a level pull;
-    a knob (short either way) and a level bar demote nothing."""
+    upright by its edge, a door's pull. That "drawer" is planned on after the one with a
+    level pull, whatever the scores; a knob (short either way) and a level bar change
+    nothing."""
     from yoeo_robot.parts import CLASS_IDS, PartEstimate
     from yoeo_robot.planning.task import load_task
-    from yoeo_robot.run.pipeline import (
-        UPRIGHT_PULL_SCORE,
-        demote_drawers_with_upright_pulls,
-        is_upright_pull,
-    )
+    from yoeo_robot.run.pipeline import is_upright_pull, target_candidates
 
     task = load_task("drawer")
     R = np.column_stack([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])  # faces -x
     door_like = PartEstimate(
-        CLASS_IDS["slider_drawer"], 0.3, R, np.array([0.55, 0.0, 0.45]), 0.6,
+        CLASS_IDS["slider_drawer"], 0.6, R, np.array([0.55, 0.0, 0.45]), 0.6,
         np.array([0.4, 0.3, 0.35]), frame="base",
     )  # fmt: skip
-    drawer = replace(door_like, t=np.array([0.55, 0.0, 0.12]), extents=np.array([0.4, 0.15, 0.35]))
+    drawer = replace(
+        door_like, score=0.2, t=np.array([0.55, 0.0, 0.12]), extents=np.array([0.4, 0.15, 0.35])
+    )
     # the pull's bar along its x; an upright bar has its x vertical
     upright = np.column_stack([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
     pull = PartEstimate(
@@ -311,11 +310,9 @@ def test_a_drawer_grasped_by_an_upright_pull_is_taken_for_a_door():
     level = replace(pull, R=R, t=np.array([0.36, 0.0, 0.12]))
     knob = replace(pull, extents=np.array([0.035, 0.02, 0.03]))
     assert is_upright_pull(pull) and not is_upright_pull(level) and not is_upright_pull(knob)
-    out = demote_drawers_with_upright_pulls([door_like, drawer, pull, level], task)
-    assert out[0].score == pytest.approx(UPRIGHT_PULL_SCORE * 0.3)
-    assert out[1] is drawer and out[2] is pull and out[3] is level
-    kept = demote_drawers_with_upright_pulls([door_like, drawer, knob, level], task)
-    assert kept[0] is door_like
-    # the lid task has no drawers to pull: nothing changes
-    lid = load_task("hinge_lid")
-    assert demote_drawers_with_upright_pulls([door_like, pull], lid)[0] is door_like
+    centre = np.array([0.6, 0.0, 0.4])
+    parts = [door_like, drawer, pull, level]
+    assert target_candidates(task, parts, 4, centre) == [1, 0]
+    # without the pull the higher score leads; the limit can leave the door out
+    assert target_candidates(task, [door_like, drawer, knob, level], 4, centre) == [0, 1]
+    assert target_candidates(task, parts, 1, centre) == [1]

@@ -713,11 +713,9 @@ def demote_drawers_on_doors(
 
 
 UPRIGHT_PULL = (0.06, 0.8, 1.5)
-"""A handle is an upright pull, a door's (:func:`demote_drawers_with_upright_pulls`), when its
+"""A handle is an upright pull, a door's (:func:`target_candidates`), when its
 longer side across the face is at least this long [m], runs this close to vertical (|cos| of
 its angle to up), and is this many times its shorter side."""
-UPRIGHT_PULL_SCORE = 0.25
-"""A drawer whose handle is an upright pull keeps this share of its score."""
 
 
 def is_upright_pull(part: Any) -> bool:
@@ -732,28 +730,6 @@ def is_upright_pull(part: Any) -> bool:
         and abs(float(along[2])) >= vertical
         and extents[k] >= ratio * extents[1 - k]
     )
-
-
-def demote_drawers_with_upright_pulls(parts: list[Any], task: Any) -> list[Any]:
-    """The parts with every drawer whose handle (the one the task would grasp,
-    :func:`~yoeo_robot.planning.policy.find_handle`) is an upright pull down to
-    :data:`UPRIGHT_PULL_SCORE` of its score: a drawer's pull runs level, a door's stands
-    upright by its free edge, and the network often takes a door of a cabinet for a drawer
-    (its points labelled drawer around the door's pull)."""
-    from yoeo_robot.parts import CLASS_IDS
-    from yoeo_robot.planning.policy import find_handle
-
-    if task.target_class != "slider_drawer" or task.handle is None:
-        return parts
-    drawer = CLASS_IDS["slider_drawer"]
-    out = list(parts)
-    for i, part in enumerate(parts):
-        if int(part.class_id) != drawer:
-            continue
-        handle = find_handle(task, parts, i)
-        if handle is not None and is_upright_pull(parts[handle]):
-            out[i] = replace(part, score=UPRIGHT_PULL_SCORE * float(part.score))
-    return out
 
 
 def _object_labels(view: np.ndarray, sem_label: np.ndarray, segmentation: Any):
@@ -797,15 +773,25 @@ def target_candidates(
     then those whose box was snapped onto their own points (a box its points contradict is
     the less trustworthy), then by score (in steps of ``score_step``, so that near-equal
     scores do not decide), then nearest the workspace ``centre`` (base frame [m]); the last
-    resorts (a drawer's front fitted to the drawer points) after all others; at most
-    ``limit``. Raises :class:`InputError` naming what was found when no part fits."""
+    resorts (a drawer's front fitted to the drawer points) after all others, and after
+    those the drawers whose handle (the one the task grasps) is an upright pull
+    (:func:`is_upright_pull`): a drawer's pull runs level, a door's stands upright by its
+    free edge, and the network often takes a cabinet's door for a drawer (labelling its
+    points drawer); at most ``limit``. Raises :class:`InputError` naming what was found when
+    no part fits."""
     from yoeo_robot.parts import CLASS_IDS
-    from yoeo_robot.planning.policy import choose_target
+    from yoeo_robot.planning.policy import choose_target, find_handle
 
     choose_target(task, parts)  # raises, naming what was found, when nothing fits
     wanted = CLASS_IDS[task.target_class]
 
-    def key(i: int) -> tuple[float, float, float, float, float]:
+    def door_pull(i: int) -> float:
+        if task.handle is None or int(parts[i].class_id) != CLASS_IDS["slider_drawer"]:
+            return 0.0
+        handle = find_handle(task, parts, i)
+        return 1.0 if handle is not None and is_upright_pull(parts[handle]) else 0.0
+
+    def key(i: int) -> tuple[float, ...]:
         part = parts[i]
         score_bin = float(np.floor(float(part.score) / score_step + 1e-9))
         note = None if notes is None else notes[i]
@@ -813,7 +799,7 @@ def target_candidates(
         unfitted = 0.0 if note is not None and note.fitted else 1.0
         resort = 1.0 if note is not None and note.last_resort else 0.0
         distance = float(np.linalg.norm(np.asarray(part.t) - centre))
-        return resort, unfitted, unsnapped, -score_bin, distance
+        return door_pull(i), resort, unfitted, unsnapped, -score_bin, distance
 
     ranked = sorted((i for i, p in enumerate(parts) if int(p.class_id) == wanted), key=key)
     return ranked[:limit]
@@ -1078,8 +1064,6 @@ def run_once(
                     if config.perception.oracle or res.task.target_class != "slider_drawer"
                     else _labelled(view, prediction.sem_label, segmentation, ("slider_drawer",)),
                 )
-                if not config.perception.oracle:
-                    parts_base = demote_drawers_with_upright_pulls(parts_base, res.task)
                 camera_T_base = np.linalg.inv(res.base_T_camera)
                 parts_cam = [p.transformed(camera_T_base, "camera") for p in parts_base]
             state["parts_cam"] = parts_cam
