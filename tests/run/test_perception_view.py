@@ -153,7 +153,7 @@ def test_targets_by_score_then_nearest_the_workspace_centre():
         _part(5, [0.3, 0.3, 0.1], 0.93),
         _part(5, [0.6, 0.0, 0.5], 0.91),  # as good, and nearer the centre
         _part(5, [0.6, 0.0, 0.6], 0.55),
-        _part(1, [0.6, 0.0, 0.6], 0.99),  # not a drawer
+        _part(1, [1.5, 1.5, 1.5], 0.99),  # not a drawer (and on no drawer's face)
     ]
     from yoeo_robot.run.refine import Refinement
 
@@ -176,6 +176,10 @@ def test_targets_by_score_then_nearest_the_workspace_centre():
     last = notes(snapped, ("network", "network", "front fit", "network"))
     order = target_candidates(task, parts, 3, np.array([0.6, 0.0, 0.6]), notes=last)
     assert order == [0, 1, 2]
+    # before all that, a drawer with a handle on its face (+z) comes before those without
+    handled = [*parts[:3], _part(1, [0.6, 0.0, 0.7], 0.5, size=0.03)]
+    order = target_candidates(task, handled, 3, np.array([0.6, 0.0, 0.6]), notes=last)
+    assert order == [2, 0, 1]
 
 
 def test_the_fits_are_offered_the_objects_points_only():

@@ -773,11 +773,14 @@ def target_candidates(
     then those whose box was snapped onto their own points (a box its points contradict is
     the less trustworthy), then by score (in steps of ``score_step``, so that near-equal
     scores do not decide), then nearest the workspace ``centre`` (base frame [m]); the last
-    resorts (a drawer's front fitted to the drawer points) after all others, and after
-    those the drawers whose handle (the one the task grasps) is an upright pull
-    (:func:`is_upright_pull`): a drawer's pull runs level, a door's stands upright by its
-    free edge, and the network often takes a cabinet's door for a drawer (labelling its
-    points drawer); at most ``limit``. Raises :class:`InputError` naming what was found when
+    resorts (a drawer's front fitted to the drawer points) after all others. Before all of
+    that, where the task grasps a handle: the parts with a handle on their face come before
+    those without (a handle seen makes the part surer, and its grasp too: a drawer without
+    one is pinched by its front's top edge from above, where a cabinet's top or a plinth's
+    recess often leaves no room), and last of all the drawers whose handle is an upright
+    pull (:func:`is_upright_pull`): a drawer's pull runs level, a door's stands upright by
+    its free edge, and the network often takes a cabinet's door for a drawer (labelling its
+    points drawer). At most ``limit``. Raises :class:`InputError` naming what was found when
     no part fits."""
     from yoeo_robot.parts import CLASS_IDS
     from yoeo_robot.planning.policy import choose_target, find_handle
@@ -791,6 +794,11 @@ def target_candidates(
         handle = find_handle(task, parts, i)
         return 1.0 if handle is not None and is_upright_pull(parts[handle]) else 0.0
 
+    def no_handle(i: int) -> float:
+        if task.handle is None:
+            return 0.0
+        return 1.0 if find_handle(task, parts, i) is None else 0.0
+
     def key(i: int) -> tuple[float, ...]:
         part = parts[i]
         score_bin = float(np.floor(float(part.score) / score_step + 1e-9))
@@ -799,7 +807,7 @@ def target_candidates(
         unfitted = 0.0 if note is not None and note.fitted else 1.0
         resort = 1.0 if note is not None and note.last_resort else 0.0
         distance = float(np.linalg.norm(np.asarray(part.t) - centre))
-        return door_pull(i), resort, unfitted, unsnapped, -score_bin, distance
+        return door_pull(i), no_handle(i), resort, unfitted, unsnapped, -score_bin, distance
 
     ranked = sorted((i for i, p in enumerate(parts) if int(p.class_id) == wanted), key=key)
     return ranked[:limit]
