@@ -281,9 +281,9 @@ def fit_arch(
         return ArchFit(None, reason="no arch-sized curve through the pivots' middle")
     on = arch.on_curve(cand)
     refit = _refit(arch, cand[on], axis_xy)
-    on_refit = refit.on_curve(cand)
     sized = _sized(np.array(refit.half_width), np.array(refit.height))
-    if sized and abs(float(refit.normal[2])) < MAX_PLANE_TILT:
+    if sized and abs(float(refit.normal[2])) < MAX_PLANE_TILT:  # else it ran off: keep the fit
+        on_refit = refit.on_curve(cand)
         if np.count_nonzero(on_refit) >= 0.9 * np.count_nonzero(on):
             arch, on = refit, on_refit
     count = int(np.count_nonzero(on))
