@@ -596,6 +596,11 @@ def _refine(
         added_notes.append(Refinement(np.zeros(3), True, reason, found_by=found_by))
         return len(refined) + len(added) - 1
 
+    def best_score(class_name: str) -> float:
+        """The best network score of the class (1.0 when the network found none)."""
+        wanted = CLASS_IDS[class_name]
+        return max((float(p.score) for p in parts_base if int(p.class_id) == wanted), default=1.0)
+
     def add_handle_off(drawer: Any, index: int) -> None:
         handle = panel_handle(drawer, context)
         if handle is not None:
@@ -606,13 +611,11 @@ def _refine(
             add_handle_off(part, i)
     if labelled is not None and len(labelled[0]):
         seen, labels = np.asarray(labelled[0]), np.asarray(labelled[1])
-        wanted = CLASS_IDS["hinge_handle"]
-        scores = [float(p.score) for p in parts_base if int(p.class_id) == wanted]
         fit = fit_arch(
             rigid_transform(base_T_camera, capture.points[seen]),
             np.isin(labels, [CLASS_IDS[n] for n in ARCH_LABELS]),
             labels == CLASS_IDS["background"],
-            score=max(scores, default=1.0),
+            score=best_score("hinge_handle"),
         )
         if fit.part is not None:
             add(
@@ -623,14 +626,12 @@ def _refine(
     if front_index is not None and len(front_index):
         front_index = np.asarray(front_index)
         own = rigid_transform(base_T_camera, capture.points[front_index])
-        wanted = CLASS_IDS["slider_drawer"]
-        scores = [float(p.score) for p in parts_base if int(p.class_id) == wanted]
         fit = fit_front(
             own,
             context,
             np.array([0.0, 0.0, 1.0]),
             facing_direction(np.median(own, axis=0), base_T_camera[:3, 3]),
-            score=FRONT_FIT_SCORE * max(scores, default=1.0),
+            score=FRONT_FIT_SCORE * best_score("slider_drawer"),
         )
         if fit.part is not None:
             drawer = replace(fit.part, point_index=front_index[fit.patch])
@@ -788,29 +789,32 @@ def target_candidates(
     choose_target(task, parts)  # raises, naming what was found, when nothing fits
     wanted = CLASS_IDS[task.target_class]
 
-    def door_pull(i: int) -> float:
-        if task.handle is None or int(parts[i].class_id) != CLASS_IDS["slider_drawer"]:
-            return 0.0
-        handle = find_handle(task, parts, i)
-        return 1.0 if handle is not None and is_upright_pull(parts[handle]) else 0.0
-
-    def no_handle(i: int) -> float:
-        if task.handle is None:
-            return 0.0
-        return 1.0 if find_handle(task, parts, i) is None else 0.0
+    drawer = CLASS_IDS["slider_drawer"]
+    candidates = [i for i, p in enumerate(parts) if int(p.class_id) == wanted]
+    # the handle the task would grasp on each (None: none seen, or the task grasps none)
+    grasps_handle = task.handle is not None
+    handles = {i: find_handle(task, parts, i) if grasps_handle else None for i in candidates}
 
     def key(i: int) -> tuple[float, ...]:
         part = parts[i]
+        handle = handles[i]
+        no_handle = 1.0 if grasps_handle and handle is None else 0.0
+        door_pull = (
+            1.0
+            if handle is not None
+            and int(part.class_id) == drawer
+            and is_upright_pull(parts[handle])
+            else 0.0
+        )
         score_bin = float(np.floor(float(part.score) / score_step + 1e-9))
         note = None if notes is None else notes[i]
         unsnapped = 0.0 if note is None or note.applied else 1.0
         unfitted = 0.0 if note is not None and note.fitted else 1.0
         resort = 1.0 if note is not None and note.last_resort else 0.0
         distance = float(np.linalg.norm(np.asarray(part.t) - centre))
-        return door_pull(i), no_handle(i), resort, unfitted, unsnapped, -score_bin, distance
+        return door_pull, no_handle, resort, unfitted, unsnapped, -score_bin, distance
 
-    ranked = sorted((i for i, p in enumerate(parts) if int(p.class_id) == wanted), key=key)
-    return ranked[:limit]
+    return sorted(candidates, key=key)[:limit]
 
 
 def collision_box(
