@@ -120,8 +120,9 @@ def scene_up_vector(scene: Scene) -> np.ndarray:
 
 
 def _label_gap(image_size: tuple[int, int]) -> tuple[float, float]:
-    """How far apart (u, v) [px] two box labels must stand not to overlap: a label is about
-    a fifth of a 640-pixel-wide image long and a hundredth of it tall, in the zoomed panel."""
+    """How far apart (u, v) [px] two box labels must stand not to overlap: in the zoomed
+    panel a label spans about an eighth of the image's width and under a fiftieth of it in
+    height."""
     w = float(image_size[0])
     return 0.12 * w, 0.018 * w
 
@@ -193,6 +194,7 @@ def draw_camera_panel(
     order = order[ok[order]]
     ax.scatter(uv[order, 0], uv[order, 1], c=point_colors[order], s=point_size, linewidths=0)
     placed: list[tuple[float, float]] = []
+    gap = _label_gap(image_size)
     for box in boxes:
         corners_uv, cok = _project(box.corners(), K)
         color = CLASS_COLORS.get(box.class_id, (0, 0, 0))
@@ -205,7 +207,7 @@ def draw_camera_panel(
                 ax.plot(seg[:, 0], seg[:, 1], color=_AXIS_COLORS[i], lw=1.6)
         if box.label and cok.any():
             top = corners_uv[cok][np.argmin(corners_uv[cok, 1])]
-            x, y = _free_spot(float(top[0]), float(top[1]) - 2, placed, _label_gap(image_size))
+            x, y = _free_spot(float(top[0]), float(top[1]) - 2, placed, gap)
             ax.text(x, y, box.label, fontsize=5, color=color, ha="center")
     for line in polylines:
         seg, sok = _project(np.asarray(line.points, dtype=float), K)
