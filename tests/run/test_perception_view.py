@@ -61,6 +61,20 @@ def _part(class_id, t, score, size=0.2):
     )
 
 
+FACES_MINUS_X = np.column_stack([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])
+"""A part frame (base frame) whose face normal z points along -x, toward the arm."""
+
+
+def _base_part(class_name, score, t, scale, extents, R=FACES_MINUS_X):
+    """A part estimate in the base frame (class by name)."""
+    from yoeo_robot.parts import CLASS_IDS, PartEstimate
+
+    return PartEstimate(
+        CLASS_IDS[class_name], score, R, np.array(t, float), scale, np.array(extents, float),
+        frame="base",
+    )  # fmt: skip
+
+
 def test_merge_keeps_the_best_estimate_of_each_part():
     from yoeo_robot.run.perception import merge_parts
 
@@ -219,21 +233,15 @@ def test_a_handle_its_points_contradict_yields_to_one_found_off_the_drawer_front
     """A fixed handle whose refinement was refused keeps a quarter of its score, below the
     handle found standing off the drawer's front (half the drawer's score): the planner
     (``find_handle``, by score) pulls the trusted one."""
-    from yoeo_robot.parts import CLASS_IDS, PartEstimate
     from yoeo_robot.planning.policy import find_handle
     from yoeo_robot.planning.task import load_task
     from yoeo_robot.run.pipeline import demote_unsnapped_handles
     from yoeo_robot.run.refine import Refinement
 
-    R = np.column_stack([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])  # faces -x
-    drawer = PartEstimate(
-        CLASS_IDS["slider_drawer"], 0.8, R, np.array([0.6, 0.0, 0.3]), 0.5,
-        np.array([0.4, 0.15, 0.35]), frame="base",
-    ).with_prior_joint()  # fmt: skip
-    handle = PartEstimate(
-        CLASS_IDS["line_fixed_handle"], 0.7, R, np.array([0.41, 0.05, 0.3]), 0.2,
-        np.array([0.15, 0.02, 0.03]), frame="base",
-    )  # fmt: skip
+    drawer = _base_part(
+        "slider_drawer", 0.8, [0.6, 0.0, 0.3], 0.5, [0.4, 0.15, 0.35]
+    ).with_prior_joint()
+    handle = _base_part("line_fixed_handle", 0.7, [0.41, 0.05, 0.3], 0.2, [0.15, 0.02, 0.03])
     found = replace(handle, t=np.array([0.41, 0.0, 0.3]), score=0.5 * drawer.score)
     z = np.zeros(3)
     notes = [
@@ -252,20 +260,12 @@ def test_a_handle_its_points_contradict_yields_to_one_found_off_the_drawer_front
 def test_a_drawer_on_the_face_of_a_better_door_is_taken_for_part_of_it():
     """An oven's door strip the network took for a drawer yields to the drawer below: the
     handle found off that strip is the door's."""
-    from yoeo_robot.parts import CLASS_IDS, PartEstimate
     from yoeo_robot.run.pipeline import ON_DOOR_SCORE, demote_drawers_on_doors
     from yoeo_robot.run.refine import Refinement
 
     rng = np.random.default_rng(4)
-    R = np.column_stack([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])  # faces -x
-    door = PartEstimate(
-        CLASS_IDS["hinge_door"], 0.4, R, np.array([0.4, 0.0, 0.45]), 0.8,
-        np.array([0.6, 0.45, 0.04]), frame="base",
-    )  # fmt: skip
-    strip = PartEstimate(
-        CLASS_IDS["slider_drawer"], 0.2, R, np.array([0.55, 0.0, 0.6]), 0.5,
-        np.array([0.4, 0.15, 0.35]), frame="base",
-    )  # fmt: skip
+    door = _base_part("hinge_door", 0.4, [0.4, 0.0, 0.45], 0.8, [0.6, 0.45, 0.04])
+    strip = _base_part("slider_drawer", 0.2, [0.55, 0.0, 0.6], 0.5, [0.4, 0.15, 0.35])
     below = replace(strip, t=np.array([0.55, 0.0, 0.12]), score=0.15)
     on_door = np.column_stack(
         [np.full(300, 0.38), rng.uniform(-0.2, 0.2, 300), rng.uniform(0.53, 0.67, 300)]
@@ -292,26 +292,20 @@ def test_a_drawer_grasped_by_an_upright_pull_is_taken_for_a_door():
     upright by its edge, a door's pull. That "drawer" is planned on after the one with a
     level pull, whatever the scores; a knob (short either way) and a level bar change
     nothing."""
-    from yoeo_robot.parts import CLASS_IDS, PartEstimate
     from yoeo_robot.planning.task import load_task
     from yoeo_robot.run.pipeline import is_upright_pull, target_candidates
 
     task = load_task("drawer")
-    R = np.column_stack([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]])  # faces -x
-    door_like = PartEstimate(
-        CLASS_IDS["slider_drawer"], 0.6, R, np.array([0.55, 0.0, 0.45]), 0.6,
-        np.array([0.4, 0.3, 0.35]), frame="base",
-    )  # fmt: skip
+    door_like = _base_part("slider_drawer", 0.6, [0.55, 0.0, 0.45], 0.6, [0.4, 0.3, 0.35])
     drawer = replace(
         door_like, score=0.2, t=np.array([0.55, 0.0, 0.12]), extents=np.array([0.4, 0.15, 0.35])
     )
     # the pull's bar along its x; an upright bar has its x vertical
     upright = np.column_stack([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
-    pull = PartEstimate(
-        CLASS_IDS["line_fixed_handle"], 0.2, upright, np.array([0.36, 0.15, 0.45]), 0.1,
-        np.array([0.12, 0.02, 0.03]), frame="base",
-    )  # fmt: skip
-    level = replace(pull, R=R, t=np.array([0.36, 0.0, 0.12]))
+    pull = _base_part(
+        "line_fixed_handle", 0.2, [0.36, 0.15, 0.45], 0.1, [0.12, 0.02, 0.03], upright
+    )
+    level = replace(pull, R=FACES_MINUS_X, t=np.array([0.36, 0.0, 0.12]))
     knob = replace(pull, extents=np.array([0.035, 0.02, 0.03]))
     assert is_upright_pull(pull) and not is_upright_pull(level) and not is_upright_pull(knob)
     centre = np.array([0.6, 0.0, 0.4])
