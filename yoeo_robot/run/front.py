@@ -62,13 +62,13 @@ def fit_front(
     drawer) in the upright plane through most of them, with ``score``; ``context`` (K,3) are
     all of the object's points (for the depth), ``front`` the horizontal direction the object
     faces (see the module docstring)."""
-    from yoeo_robot.run.refine import PANEL_BAND_M, _panel_frame
+    from yoeo_robot.run.refine import PANEL_BAND_M, panel_frame
     from yoeo_robot.segmentation.cluster import euclidean_clusters
 
     pts = np.asarray(points, dtype=float)
     if len(pts) < MIN_POINTS:
         return FrontFit(None, reason=f"{len(pts)} drawer points (need {MIN_POINTS})")
-    panel = _panel_frame(pts, np.eye(3), np.zeros(3), np.asarray(up, float), np.asarray(front))
+    panel = panel_frame(pts, np.eye(3), np.zeros(3), np.asarray(up, float), np.asarray(front))
     if panel is None:
         return FrontFit(None, reason="no upright plane through the drawer points")
     R, _, on_plane = panel

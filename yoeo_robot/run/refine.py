@@ -47,7 +47,7 @@ import numpy as np
 from yoeo_robot.geometry import plane_hypotheses
 from yoeo_robot.parts import CLASS_IDS, PartEstimate
 
-__all__ = ["FACES", "Refinement", "refine_part", "refine_parts"]
+__all__ = ["FACES", "Refinement", "panel_frame", "refine_part", "refine_parts"]
 
 FACES: dict[int, tuple[tuple[int, str], ...]] = {
     # front panel: its width and height, the front face
@@ -155,7 +155,7 @@ def _align(R: np.ndarray, axis: int, target: np.ndarray) -> np.ndarray:
     return rotation_about(cross / sin, float(np.arctan2(sin, cos))) @ R
 
 
-def _panel_frame(
+def panel_frame(
     pts: np.ndarray, R: np.ndarray, half: np.ndarray, up: np.ndarray, front: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """A drawer's frame from its points alone: z the normal of the plane through most of
@@ -339,7 +339,7 @@ def refine_part(
     extents = 2.0 * half
     panel = None
     if cid == CLASS_IDS["slider_drawer"] and up is not None and front is not None:
-        panel = _panel_frame(pts, R, half, np.asarray(up, float), np.asarray(front, float))
+        panel = panel_frame(pts, R, half, np.asarray(up, float), np.asarray(front, float))
         if panel is not None:
             R, half, _ = panel
             extents = 2.0 * half
