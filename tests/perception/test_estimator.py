@@ -99,6 +99,73 @@ def test_outputs_cover_every_input_point():
         assert part.point_index.max() < 3000
 
 
+@pytest.mark.parametrize(("n", "cap"), [(3000, None), (4096, None), (5000, 3500), (900, None)])
+def test_dense_subsets_cover_every_point_at_the_network_count(n, cap):
+    est = Estimator(YoeoNet(TINY), device="cpu", num_points=1024, dense=True, max_points=cap)
+    index, subsets = est._network_subsets(n)
+    seen = min(n, cap or n)
+    assert len(index) == seen and np.all(np.diff(index) > 0)
+    assert len(subsets) == max(1, -(-seen // 1024))
+    together = np.concatenate(subsets)
+    assert set(together.tolist()) == set(index.tolist())  # every point, none other
+    for subset in subsets:
+        assert len(subset) == min(n, 1024) and len(np.unique(subset)) == len(subset)
+    # the sparse estimator sees one subset of the same count
+    sparse = Estimator(YoeoNet(TINY), device="cpu", num_points=1024)
+    index, subsets = sparse._network_subsets(n)
+    assert len(subsets) == 1 and len(index) == min(n, 1024)
+
+
+def test_dense_outputs_are_the_networks_own_for_every_point():
+    est = Estimator(YoeoNet(TINY), device="cpu", num_points=1024, dense=True)
+    cloud = make_box_scene(np.random.default_rng(1), num_points=3000, background_points=0)
+    pred = est.predict(cloud.points)
+    assert np.array_equal(pred.network_index, np.arange(3000))
+    assert pred.sem_label.shape == (3000,) and pred.offsets.shape == (3000, 3)
+    # a point's outputs are those of the subset it went through, normalised on its own
+    from yoeo_robot.perception.model import normalize_points
+    from yoeo_robot.perception.neighbors import build_pyramid
+
+    _, subsets = est._network_subsets(3000)
+    normalised = [normalize_points(cloud.points[s]) for s in subsets]
+    batch = np.stack([xyz for xyz, _, _ in normalised])
+    with torch.inference_mode():
+        out = est.model.pyramid_forward(
+            torch.from_numpy(batch), build_pyramid(batch, seed=est.seed)
+        )
+    subset, scale = subsets[1], normalised[1][2]
+    expected = out.offsets[1].double().numpy() * scale
+    np.testing.assert_allclose(pred.offsets[subset], expected, atol=1e-6)
+    assert np.array_equal(pred.sem_label[subset], out.sem_logits[1].argmax(-1).numpy())
+
+
+def test_dense_inference_keeps_a_small_part_that_sparse_inference_loses(trained):
+    """The first training scene's cabinet seen with four times the points: the network sees
+    1024 of them at a time, as in training. Sparse inference keeps an eighth of the line
+    handle's points, too few to cluster; dense inference keeps all of them."""
+    from yoeo_robot.perception.postprocess import PostprocessConfig
+
+    scene = make_box_scene(np.random.default_rng(21), num_points=8000, background_points=100)
+    obj = scene.points[scene.object_mask]
+    truth = scene.semantic[scene.object_mask]
+    handle = int(PartClass.line_fixed_handle)
+    assert 100 <= np.count_nonzero(truth == handle) <= 140
+    loose = PostprocessConfig(min_inlier_ratio=0.1)
+    sparse = Estimator(trained, device="cpu", num_points=1024, postprocess=loose)
+    dense = Estimator(trained, device="cpu", num_points=1024, postprocess=loose, dense=True)
+    p_sparse, p_dense = sparse.predict(obj), dense.predict(obj)
+    assert len(p_dense.network_index) == len(obj)
+    assert handle not in {p.class_id for p in p_sparse.parts}
+    found = [p for p in p_dense.parts if p.class_id == handle]
+    assert len(found) == 1
+    # most of the part is the handle (the 100-step network finds a piece of it, with a few
+    # drawer points beside it)
+    assert np.mean(truth[found[0].point_index] == handle) > 0.5
+    # every point's label is the network's own, and as good as the propagated ones
+    assert np.mean(p_dense.sem_label == truth) > 0.85
+    assert np.mean(p_sparse.sem_label == truth) > 0.85
+
+
 def test_trained_network_finds_the_parts(trained, scenes):
     scene = scenes[0]
     obj = scene.points[scene.object_mask]

@@ -230,3 +230,22 @@ def test_bench_postprocess_8192_points_four_parts(rng):
         f"\npostprocess 8192 points, 4 parts: cluster {np.median(cluster_ms):.2f} ms, "
         f"align {np.median(align_ms):.2f} ms (median of 30)"
     )
+
+
+def test_point_counts_grow_with_the_density_of_a_dense_cloud():
+    config = PostprocessConfig(
+        classes={"slider_drawer": {"radius_m": 0.03, "min_points": 20, "inlier_threshold_m": 0.03}}
+    )
+    assert config.for_density(1.0) is config
+    dense = config.for_density(6.0)
+    drawer, knob = dense.class_params(5), dense.class_params(8)
+    base_knob = DEFAULT_CLASS_PARAMS["hinge_knob"]
+    assert (drawer.min_points, drawer.core_points) == (60, 15)  # the override, times 3
+    assert (knob.min_points, knob.core_points) == (12, 6)  # a small part: times 1.5
+    assert (knob.radius_m, knob.inlier_threshold_m) == (
+        base_knob.radius_m,
+        base_knob.inlier_threshold_m,
+    )
+    # never below the counts given
+    assert dense.for_density(1.5).class_params(8).min_points == 12
+    assert config.for_density(1.5).class_params(8).min_points == base_knob.min_points

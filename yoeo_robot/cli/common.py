@@ -9,6 +9,7 @@ import typer
 
 __all__ = [
     "CompileOpt",
+    "DenseOpt",
     "DriverConfigOpt",
     "JsonOpt",
     "MockArmOpt",
@@ -48,6 +49,15 @@ PrecisionOpt = Annotated[
     typer.Option(
         "--precision",
         help="Network arithmetic: auto (bf16 on a GPU that has it, else fp32), fp32 or bf16.",
+    ),
+]
+DenseOpt = Annotated[
+    bool,
+    typer.Option(
+        "--dense/--sparse",
+        help="Dense: every point goes through the network, in subsets of its training "
+        "point count (one pass each). Sparse: one pass on a random subset, its outputs "
+        "copied to the other points (faster, finds fewer small parts).",
     ),
 ]
 CompileOpt = Annotated[

@@ -10,7 +10,7 @@ from rich import box
 from rich.markup import escape
 from rich.table import Table
 
-from yoeo_robot.cli.common import CompileOpt, JsonOpt, PrecisionOpt
+from yoeo_robot.cli.common import CompileOpt, DenseOpt, JsonOpt, PrecisionOpt
 from yoeo_robot.console import console, emit_json, progress
 from yoeo_robot.errors import InputError, RuntimeFailure
 
@@ -75,6 +75,7 @@ def eval_command(
     ] = None,
     precision: PrecisionOpt = "auto",
     compile: CompileOpt = False,
+    dense: DenseOpt = True,
     json_out: JsonOpt = False,
 ) -> None:
     """Run the estimator on every scene's object points and report pose metrics.
@@ -95,7 +96,7 @@ def eval_command(
         raise RuntimeFailure(
             f"the estimator (yoeo_robot.perception.estimator) cannot be imported: {exc}"
         ) from None
-    estimator = load_estimator(model, precision=precision, compile=compile)
+    estimator = load_estimator(model, precision=precision, compile=compile, dense=dense)
 
     def predict(scene):
         return estimator.predict(scene.points, scene.colors)

@@ -8,7 +8,7 @@ from typing import Annotated
 import numpy as np
 import typer
 
-from yoeo_robot.cli.common import JsonOpt, PrecisionOpt
+from yoeo_robot.cli.common import DenseOpt, JsonOpt, PrecisionOpt
 from yoeo_robot.console import console, emit_json
 
 
@@ -34,6 +34,7 @@ def perceive(
         typer.Option(help="Points the network sees (default: its training count)."),
     ] = None,
     precision: PrecisionOpt = "auto",
+    dense: DenseOpt = True,
     json_out: JsonOpt = False,
 ) -> None:
     """Estimate every visible part of the object in SOURCE (camera frame, metres)."""
@@ -43,7 +44,9 @@ def perceive(
     from yoeo_robot.perception.inputs import read_cloud
 
     cloud = read_cloud(source)
-    estimator = load_estimator(model, device=device, num_points=points, precision=precision)
+    estimator = load_estimator(
+        model, device=device, num_points=points, precision=precision, dense=dense
+    )
     prediction = estimator.predict(cloud.points, cloud.colors)
     if png is not None:
         from yoeo_robot.perception.plot import save_prediction_png

@@ -18,6 +18,16 @@ input point whose nearest sampled point belongs to the part. A cloud smaller tha
 network's minimum (1024 points) is padded by repeating points; outputs are reported for
 the original points only.
 
+Dense inference (``dense=True``): every point of a larger cloud (up to ``max_points``, the
+rest then propagated as above) goes through the network, at the density the network was
+trained on: the points are split at random into ``ceil(N / num_points)`` subsets of
+``num_points`` (the last topped up with points of the others), each normalised on its own,
+and all subsets run as one batch. Clustering and alignment then run on every point, with
+the post-processing's point counts grown for the denser cloud
+(:meth:`~yoeo_robot.perception.postprocess.PostprocessConfig.for_density`). A small part
+(a knob, a button, a handle: 1-2 % of an object's points) keeps all its points instead of a
+sixth of them. It costs one network pass per subset.
+
 Precision: the network runs in float32, or in bfloat16 (``torch.autocast``: matrix products
 and most element-wise work in bfloat16, outputs read back as float32; on the CPU the NPCS
 rows stay float32). ``auto``, the default, picks bfloat16 on a GPU that supports it and
@@ -221,6 +231,8 @@ class Estimator:
         path: Path | None = None,
         precision: str = "auto",
         compile: bool = False,
+        dense: bool = False,
+        max_points: int | None = None,
     ) -> None:
         from yoeo_robot.perception.model import count_parameters, fuse_batchnorm
 
@@ -238,6 +250,8 @@ class Estimator:
         default_points = int(self.checkpoint_info.get("num_points", 8192))
         self.num_points = int(num_points or default_points)
         self.postprocess = postprocess
+        self.dense = bool(dense)
+        self.max_points = None if max_points is None else int(max_points)
         self.seed = int(seed)
         self.path = path
         self.compiled = False
@@ -292,6 +306,29 @@ class Estimator:
             bias[int(class_id)] = float(log_odds)
         return bias
 
+    def _network_subsets(self, n: int) -> tuple[np.ndarray, list[np.ndarray]]:
+        """The points the network sees (sorted indices) and the subsets it sees them in.
+
+        Sparse: one random subset of ``num_points`` (all points when there are no more).
+        Dense: up to ``max_points`` points, split at random into ``ceil(M / num_points)``
+        subsets of ``num_points``; the last is topped up with points of the others.
+        """
+        rng = np.random.default_rng(self.seed)
+        m = self.num_points
+        if n <= m:
+            return np.arange(n), [np.arange(n)]
+        if not self.dense:
+            index = np.sort(rng.choice(n, m, replace=False))
+            return index, [index]
+        cap = n if self.max_points is None else min(n, max(m, int(self.max_points)))
+        index = np.sort(rng.choice(n, cap, replace=False)) if cap < n else np.arange(n)
+        count = -(-cap // m)
+        order = rng.permutation(index)
+        short = count * m - cap
+        if short:
+            order = np.concatenate([order, rng.choice(order[: cap - (cap % m)], short, False)])
+        return index, [np.sort(chunk) for chunk in order.reshape(count, m)]
+
     def predict(
         self,
         points: Any,
@@ -314,7 +351,7 @@ class Estimator:
 
         from yoeo_robot.perception.model import decode_npcs, normalize_points
         from yoeo_robot.perception.neighbors import build_pyramid, pad_to_min_points
-        from yoeo_robot.perception.postprocess import run_postprocess
+        from yoeo_robot.perception.postprocess import PostprocessConfig, run_postprocess
 
         pts, cols = check_points(points, colors)
         if part_mask is not None:
@@ -330,20 +367,22 @@ class Estimator:
         cfg = self.config
 
         t0 = time.perf_counter()
-        rng = np.random.default_rng(self.seed)
-        if n > self.num_points:
-            net_index = np.sort(rng.choice(n, self.num_points, replace=False))
-        else:
-            net_index = np.arange(n)
+        net_index, subsets = self._network_subsets(n)
         net_pts = pts[net_index]
-        padded = pad_to_min_points(net_pts, cfg.k, cfg.ratios)
-        xyz, _, scale = normalize_points(net_pts[padded])
-        pyramid = build_pyramid(xyz, cfg.k, cfg.ratios, device=self.device, seed=self.seed)
+        # each subset normalised on its own, as in training; its points then padded
+        groups = []
+        for subset in subsets:
+            padded = pad_to_min_points(subset, cfg.k, cfg.ratios)
+            xyz, _, scale = normalize_points(pts[subset[padded]])
+            groups.append((subset[padded], xyz, scale))
+        xyz_b = np.stack([g[1] for g in groups])
+        pyramid = build_pyramid(xyz_b, cfg.k, cfg.ratios, device=self.device, seed=self.seed)
         if cfg.use_colors:
-            c = cols[net_index][padded] if cols is not None else np.full_like(xyz, 0.5)
-            features_np = np.concatenate([xyz, c.astype(np.float32)], axis=1)
+            grey = np.full((len(groups[0][0]), 3), 0.5, np.float32)
+            c_b = np.stack([cols[g[0]] if cols is not None else grey for g in groups])
+            features_np = np.concatenate([xyz_b, c_b.astype(np.float32)], axis=2)
         else:
-            features_np = xyz
+            features_np = xyz_b
         self._sync()
         t1 = time.perf_counter()
 
@@ -352,25 +391,32 @@ class Estimator:
             torch.inference_mode(),
             torch.autocast(device_type, torch.bfloat16, enabled=self.precision == "bf16"),
         ):
-            features = torch.from_numpy(features_np)[None].to(self.device)
+            features = torch.from_numpy(features_np).to(self.device)
             out = self.model.pyramid_forward(features, pyramid, class_bias=bias)
-            probs = torch.softmax(out.sem_logits[0].float(), dim=-1)
+            probs = torch.softmax(out.sem_logits.float(), dim=-1)
             score_t, label_t = probs.max(dim=-1)
-            npcs_t = torch.zeros(len(xyz), 3, device=self.device)
+            npcs_t = torch.zeros(xyz_b.shape[0] * xyz_b.shape[1], 3, device=self.device)
             if out.npcs_index.numel():
                 npcs_t[out.npcs_index] = decode_npcs(out.npcs_logits)
-            m = len(net_pts)
-            label = label_t[:m].cpu().numpy().astype(np.int64)
-            score = score_t[:m].cpu().numpy().astype(np.float64)
-            offsets = out.offsets[0, :m].float().cpu().numpy().astype(np.float64) * scale
-            npcs = npcs_t[:m].cpu().numpy().astype(np.float64)
+            # every point of net_index once: the first row that holds it
+            rows = np.concatenate([g[0] for g in groups])
+            _, first = np.unique(rows, return_index=True)
+            first_t = torch.from_numpy(first).to(self.device)
+            label = label_t.reshape(-1)[first_t].cpu().numpy().astype(np.int64)
+            score = score_t.reshape(-1)[first_t].cpu().numpy().astype(np.float64)
+            offsets = out.offsets.float().reshape(-1, 3)[first_t].cpu().numpy().astype(np.float64)
+            offsets *= np.repeat([g[2] for g in groups], xyz_b.shape[1])[first][:, None]
+            npcs = npcs_t[first_t].cpu().numpy().astype(np.float64)
         self._sync()
         t2 = time.perf_counter()
 
         raw_label = label
         if part_mask is not None:
             label = np.where(part_mask[net_index], label, 0)
-        result = run_postprocess(net_pts, label, score, offsets, npcs, self.postprocess)
+        postprocess = self.postprocess or PostprocessConfig()
+        if len(subsets) > 1:
+            postprocess = postprocess.for_density(len(net_index) / self.num_points)
+        result = run_postprocess(net_pts, label, score, offsets, npcs, postprocess)
         t3 = time.perf_counter()
         nearest = None
         if n > len(net_pts):
@@ -449,12 +495,15 @@ def load_estimator(
     postprocess: Any = None,
     precision: str = "auto",
     compile: bool = False,
+    dense: bool = False,
+    max_points: int | None = None,
 ) -> Estimator:
     """An :class:`Estimator` from a checkpoint (``None`` = the shipped ``yoeo_synth.pt``).
 
     ``num_points`` overrides the network's point count (default: the training count);
-    ``precision`` is ``auto``, ``fp32`` or ``bf16``; ``compile`` compiles the network
-    (see the module docstring).
+    ``precision`` is ``auto``, ``fp32`` or ``bf16``; ``compile`` compiles the network;
+    ``dense`` runs every point (up to ``max_points``) through the network (see the module
+    docstring).
     Raises :class:`InputError` when the file is missing, unreadable, or lacks a head.
     """
     from yoeo_robot.perception.checkpoint import build_model, load_checkpoint
@@ -492,4 +541,6 @@ def load_estimator(
         path=path,
         precision=precision,
         compile=compile,
+        dense=dense,
+        max_points=max_points,
     )

@@ -33,6 +33,7 @@ from yoeo_robot.perception.cluster import Cluster, ClusterParams, cluster_by_cla
 
 __all__ = [
     "DEFAULT_CLASS_PARAMS",
+    "SMALL_PART_CLASSES",
     "PartClassParams",
     "PostprocessConfig",
     "PostprocessResult",
@@ -84,6 +85,12 @@ DEFAULT_CLASS_PARAMS: dict[str, PartClassParams] = {
 }
 
 
+SMALL_PART_CLASSES = frozenset(
+    {"line_fixed_handle", "round_fixed_handle", "slider_button", "hinge_knob", "hinge_handle"}
+)
+"""Classes whose point counts grow by half as much in :meth:`PostprocessConfig.for_density`."""
+
+
 class PostprocessConfig(StrictModel):
     """Every knob of the post-processing; the defaults suit objects seen from 0.5-1.5 m."""
 
@@ -125,6 +132,34 @@ class PostprocessConfig(StrictModel):
         """The parameters of a class id (override if given, else the default)."""
         name = CLASS_NAMES[int(class_id)]
         return self.classes.get(name, DEFAULT_CLASS_PARAMS[name])
+
+    def for_density(self, ratio: float) -> PostprocessConfig:
+        """This configuration for clouds ``ratio`` times as dense as the network's input.
+
+        The point counts (``min_points``, ``core_points``) are counts at the density the
+        network sees. When every point of a larger cloud has gone through the network
+        (dense inference, :class:`~yoeo_robot.perception.estimator.Estimator`), the
+        post-processing sees ``ratio`` times as many points on each part. The counts then grow
+        by ``ratio / 2`` for doors, drawers and lids and by ``ratio / 4`` for the small parts
+        (:data:`SMALL_PART_CLASSES`), never below the counts given: at a ratio of about 6
+        these were the best of the factors tried on ``synth_v1/val`` (README, model card).
+        Growing with the full ratio kept too few drawers (their votes spread more than their
+        points grow), and a small part's few points would fall under its minimum.
+        """
+        if ratio <= 1.0:
+            return self
+        classes = {}
+        for class_id in range(1, len(CLASS_NAMES)):
+            name = CLASS_NAMES[class_id]
+            p = self.class_params(class_id)
+            grow = max(1.0, ratio / (4.0 if name in SMALL_PART_CLASSES else 2.0))
+            classes[name] = p.model_copy(
+                update={
+                    "min_points": max(3, round(p.min_points * grow)),
+                    "core_points": max(1, round(p.core_points * grow)),
+                }
+            )
+        return self.model_copy(update={"classes": classes})
 
     def cluster_params(self, class_id: int) -> ClusterParams:
         p = self.class_params(class_id)
