@@ -144,7 +144,10 @@ class SharedMLP(nn.Module):
             shape = y.shape
             y = self.bn(y.reshape(-1, shape[-1])).reshape(shape)
         if self.act is not None:
-            y = self.act(y)
+            if torch.is_grad_enabled():
+                y = self.act(y)
+            else:  # inference: y is a fresh intermediate, overwrite it
+                y = nn.functional.leaky_relu(y, self.act.negative_slope, inplace=True)
         return y
 
 
