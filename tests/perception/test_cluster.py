@@ -56,17 +56,18 @@ def test_two_touching_drawers_are_separated_by_their_votes(rng):
 
 
 def test_small_parts_use_small_radii(rng):
-    # two knobs 4 cm apart: the knob radius keeps them apart, a drawer radius merges them
-    centres = np.array([[0.0, 0.0, 0.8], [0.04, 0.0, 0.8]])
+    # two knobs 7 cm apart (a row of knobs on a stove's front): the knob radius keeps them
+    # apart, a radius larger than their spacing merges them
+    centres = np.array([[0.0, 0.0, 0.8], [0.07, 0.0, 0.8]])
     owner = np.repeat([0, 1], 20)
     shifted = centres[owner] + rng.normal(0.0, 0.002, (40, 3))
     config = PostprocessConfig()
     knob = config.cluster_params(int(PartClass.hinge_knob))
     drawer = config.cluster_params(int(PartClass.slider_drawer))
-    assert knob.radius_m < drawer.radius_m
+    assert knob.radius_m <= drawer.radius_m
     kw = {"min_points": knob.min_points, "core_points": knob.core_points}
     assert len(cluster_points(shifted, radius_m=knob.radius_m, **kw)) == 2
-    assert len(cluster_points(shifted, radius_m=0.05, **kw)) == 1
+    assert len(cluster_points(shifted, radius_m=0.1, **kw)) == 1
 
 
 def test_min_points_and_noise(rng):

@@ -30,6 +30,7 @@ from yoeo_robot.errors import InputError
 from yoeo_robot.parts import CLASS_NAMES, PartEstimate
 from yoeo_robot.perception.align import ransac_umeyama
 from yoeo_robot.perception.cluster import Cluster, ClusterParams, cluster_by_class
+from yoeo_robot.perception.mounted import FACE_CLASSES, mount_on_face
 
 __all__ = [
     "DEFAULT_CLASS_PARAMS",
@@ -62,25 +63,27 @@ def _params(radius_m: float, min_points: int, core: int, inlier_m: float) -> Par
     )
 
 
-# Small parts (knobs, buttons, handles) get small radii, sizes and thresholds, so a row of
-# knobs 4 cm apart stays apart; doors and lids tolerate the larger spread of their votes.
-# core_points is half of min_points: a trail of a dozen confused votes along the seam of
-# two drawers is then too sparse to join their clusters. The inlier thresholds (and the
-# inlier ratio below) were chosen on the validation split of the shipped model's data
-# (README, model card): twice the first guesses, which had let through too few drawers and
-# doors (recall 7 % against 22 %, A10 9.5 % against 13.1 %). A bucket handle's votes
-# spread along its 20 cm arch (its box centre is in the air under the apex), so its radius
-# is a door's: 1.5 cm split one arch into several parts (synth_handle/val A10 30.9 % at
-# 1.5 cm, 42.6 % at 4 cm, 44.1 % at 5 cm).
+# Small parts (knobs, buttons, fixed handles) keep small sizes and thresholds. Their votes
+# spread as far as a door's, though: with every point through the network (dense
+# inference), a 3 cm radius found far more of them than 1-1.5 cm on synth_v1/val (knobs'
+# recall 5 -> 33 %, line handles' 29 -> 44 %, A10 over all classes 35.4 -> 40.2 %; 4.5 cm
+# for line handles gave the same). core_points is half of min_points: a trail of a dozen
+# confused votes along the seam of two drawers is then too sparse to join their clusters.
+# The inlier thresholds (and the inlier ratio below) were chosen on the validation split of
+# the shipped model's data (README, model card): twice the first guesses, which had let
+# through too few drawers and doors (recall 7 % against 22 %, A10 9.5 % against 13.1 %). A
+# bucket handle's votes spread along its 20 cm arch (its box centre is in the air under the
+# apex), so its radius is a door's: 1.5 cm split one arch into several parts
+# (synth_handle/val A10 30.9 % at 1.5 cm, 42.6 % at 4 cm, 44.1 % at 5 cm).
 DEFAULT_CLASS_PARAMS: dict[str, PartClassParams] = {
-    "line_fixed_handle": _params(0.015, 10, 5, 0.012),
-    "round_fixed_handle": _params(0.010, 8, 4, 0.008),
-    "slider_button": _params(0.010, 8, 4, 0.008),
+    "line_fixed_handle": _params(0.030, 10, 5, 0.012),
+    "round_fixed_handle": _params(0.030, 8, 4, 0.008),
+    "slider_button": _params(0.030, 8, 4, 0.008),
     "hinge_door": _params(0.040, 40, 20, 0.040),
     "slider_drawer": _params(0.030, 30, 15, 0.030),
     "slider_lid": _params(0.030, 30, 15, 0.030),
     "hinge_lid": _params(0.040, 40, 20, 0.040),
-    "hinge_knob": _params(0.010, 8, 4, 0.008),
+    "hinge_knob": _params(0.030, 8, 4, 0.008),
     "hinge_handle": _params(0.040, 10, 5, 0.016),
 }
 
@@ -116,11 +119,16 @@ class PostprocessConfig(StrictModel):
         le=1.0,
         description="Quantile of |box-frame point| taken as the half extent.",
     )
+    face_classes: list[str] = Field(
+        default_factory=lambda: list(FACE_CLASSES),
+        description="Classes whose z axis is re-read from the face they stand on "
+        "(yoeo_robot.perception.mounted); [] keeps the alignment's rotation.",
+    )
     seed: int = Field(default=0, description="Seed of the RANSAC sampling (deterministic).")
 
-    @field_validator("classes")
+    @field_validator("classes", "face_classes")
     @classmethod
-    def _known_classes(cls, value: dict[str, PartClassParams]) -> dict[str, PartClassParams]:
+    def _known_classes(cls, value):
         unknown = sorted(set(value) - set(DEFAULT_CLASS_PARAMS))
         if unknown:
             raise ValueError(
@@ -232,6 +240,8 @@ def run_postprocess(
         config: parameters; the defaults when None.
 
     A part's score is the mean class score of its points times its RANSAC inlier ratio.
+    Parts of ``config.face_classes`` then take their rotation from the face they stand on
+    (:mod:`yoeo_robot.perception.mounted`).
     """
     config = config or PostprocessConfig()
     points = np.asarray(points, dtype=float)
@@ -281,7 +291,11 @@ def run_postprocess(
             extents=2.0 * half,
             point_index=idx,
         )
-        parts.append(part.with_prior_joint())
+        part = part.with_prior_joint()
+        if CLASS_NAMES[int(cluster.class_id)] in config.face_classes:
+            rng = np.random.default_rng([config.seed, number])
+            part = mount_on_face(part, points, sem_label, npcs, rng, config.extent_quantile)
+        parts.append(part)
     aligned = time.perf_counter()
     parts.sort(key=lambda p: -p.score)
     return PostprocessResult(

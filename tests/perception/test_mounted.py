@@ -1,0 +1,108 @@
+"""Parts mounted on a face: z from the face's plane, a line handle's x along its bar."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from yoeo_robot.geometry import rotation_about
+from yoeo_robot.parts import PartClass, PartEstimate
+from yoeo_robot.perception.mounted import face_normal, mount_on_face
+from yoeo_robot.perception.postprocess import PostprocessConfig
+
+# a door 1 m in front of the camera, turned 30 deg about the vertical; its outward normal
+# points back toward the camera
+DOOR_R = rotation_about([0, 1, 0], np.deg2rad(30.0)) @ np.diag([1.0, -1.0, -1.0])
+DOOR_T = np.array([0.0, 0.0, 1.0])
+
+
+def _on_door(local: np.ndarray) -> np.ndarray:
+    return local @ DOOR_R.T + DOOR_T
+
+
+def _scene(rng, size, n_part=60, n_face=1500, noise=0.001):
+    """Door points (label 4) around a box part standing on it (size (3,), label given
+    later): part points on its front and sides, door points on the plane z = 0 of the door."""
+    face = np.column_stack([rng.uniform(-0.25, 0.25, (n_face, 2)), np.zeros(n_face)])
+    box = (rng.random((n_part, 3)) - 0.5) * size
+    box[:, 2] = size[2] / 2  # the part's front face
+    box[: n_part // 3, 0] = np.sign(box[: n_part // 3, 0]) * size[0] / 2  # its sides
+    part_local = box + np.array([0.0, 0.0, size[2] / 2])  # standing on the door
+    local = np.concatenate([part_local, face])
+    points = _on_door(local) + rng.normal(0.0, noise, local.shape)
+    npcs = np.zeros_like(points)
+    npcs[:n_part] = (part_local - [0.0, 0.0, size[2] / 2]) / np.linalg.norm(size)
+    return points, npcs
+
+
+def _estimate(class_id, R, size, n_part=60):
+    t = _on_door(np.array([0.0, 0.0, size[2] / 2]))
+    return PartEstimate(
+        class_id=int(class_id),
+        score=0.5,
+        R=R,
+        t=t + 0.01,
+        scale=float(np.linalg.norm(size)),
+        extents=np.asarray(size, float),
+        point_index=np.arange(n_part),
+    ).with_prior_joint()
+
+
+def _angle(a, b):
+    return float(np.rad2deg(np.arccos(np.clip(abs(np.dot(a, b)), 0.0, 1.0))))
+
+
+def test_a_knob_takes_the_doors_normal_as_its_axis():
+    rng = np.random.default_rng(0)
+    size = np.array([0.035, 0.035, 0.03])
+    points, npcs = _scene(rng, size)
+    label = np.r_[np.full(60, int(PartClass.hinge_knob)), np.full(len(points) - 60, 4)]
+    tilted = DOOR_R @ rotation_about([1, 0, 0], np.deg2rad(35.0))  # the network's 35 deg off
+    part = _estimate(PartClass.hinge_knob, tilted, size)
+    mounted = mount_on_face(part, points, label, npcs, rng)
+    outward = DOOR_R[:, 2]
+    assert _angle(mounted.R[:, 2], outward) < 1.0
+    assert np.dot(mounted.R[:, 2], outward) > 0  # outward, toward the camera
+    assert np.allclose(mounted.R.T @ mounted.R, np.eye(3), atol=1e-9)
+    assert np.linalg.det(mounted.R) > 0
+    # the centre comes from the part's NPCS in the new frame: the knob's true centre
+    assert np.linalg.norm(mounted.t - _on_door(np.array([0.0, 0.0, size[2] / 2]))) < 0.003
+    # the knob's joint (the class prior: about z) follows the new axis
+    assert _angle(mounted.joint_axis, outward) < 1.0
+
+
+@pytest.mark.parametrize(("turn_deg", "along_bar"), [(40.0, True), (5.0, False)])
+def test_a_line_handle_runs_along_its_bar_unless_the_network_is_close(turn_deg, along_bar):
+    rng = np.random.default_rng(1)
+    size = np.array([0.16, 0.02, 0.03])
+    points, npcs = _scene(rng, size, n_part=120)
+    label = np.r_[np.full(120, 1), np.full(len(points) - 120, 4)]
+    turned = DOOR_R @ rotation_about([0, 0, 1], np.deg2rad(turn_deg))
+    part = _estimate(PartClass.line_fixed_handle, turned, size, n_part=120)
+    mounted = mount_on_face(part, points, label, npcs, rng)
+    bar = DOOR_R[:, 0]
+    assert _angle(mounted.R[:, 2], DOOR_R[:, 2]) < 1.0
+    if along_bar:
+        assert _angle(mounted.R[:, 0], bar) < 2.0
+    else:  # the network's x, only made normal to the face's normal
+        assert abs(_angle(mounted.R[:, 0], bar) - turn_deg) < 1.0
+
+
+def test_no_face_around_the_part_leaves_it_as_it_was():
+    rng = np.random.default_rng(2)
+    size = np.array([0.035, 0.035, 0.03])
+    points, npcs = _scene(rng, size, n_face=10)
+    label = np.r_[np.full(60, int(PartClass.hinge_knob)), np.full(len(points) - 60, 4)]
+    part = _estimate(PartClass.hinge_knob, DOOR_R, size)
+    assert mount_on_face(part, points, label, npcs, rng) is part
+    assert face_normal(points[:5], rng) is None
+    # points labelled as the part's own class are not its face
+    label[:] = int(PartClass.hinge_knob)
+    assert mount_on_face(part, points, label, npcs, rng) is part
+
+
+def test_face_classes_are_configurable_and_checked():
+    assert "hinge_knob" in PostprocessConfig().face_classes
+    assert PostprocessConfig(face_classes=[]).face_classes == []
+    with pytest.raises(ValueError, match="unknown part class"):
+        PostprocessConfig(face_classes=["knobs"])

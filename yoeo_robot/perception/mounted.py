@@ -1,0 +1,127 @@
+"""Parts mounted on a face (fixed handles, knobs, buttons): their z axis from that face.
+
+A fixed handle, a knob or a button stands on a face of its parent (a door, a drawer's front,
+a lid's top). By the canonical frames of the scene-format spec its z axis points outward
+from that face, so z is the face's outward normal; a line handle's x runs along its bar.
+The network's NPCS says this poorly for such small parts: they hold 1-2 % of an object's
+points, and the RANSAC-Umeyama rotation of the shipped model was 30-37 deg off on
+``synth_v1/val`` for line handles and knobs. The face around the part holds hundreds of
+points, and a plane through them gives its normal to a degree.
+
+For each part of a :data:`FACE_CLASSES` class:
+
+- the face: the points within the part's largest half extent plus :data:`FACE_REACH_M` of
+  the part's median point that are neither the part's own nor labelled its class; a RANSAC
+  plane (inliers within :data:`PLANE_TOLERANCE_M`) through them, refitted by PCA on its
+  inliers, its normal turned toward the camera (the sensor sees a mounted part from the
+  free side of its face; points are in the camera frame, camera at the origin);
+- the rotation: z is that normal; x is the network's x made normal to z, except for a line
+  handle whose bar (the principal axis of its points in the face's plane) lies more than
+  :data:`MAX_BAR_TURN_RAD` from it: then x runs along the bar; y = z x x;
+- the centre: for the new rotation, the fitted scale and the part's NPCS, the per-axis
+  median of ``p - R (scale npcs)`` over the part's points (robust to the NPCS outliers the
+  alignment left out); the extents: from the part's points in the new frame, as in the
+  alignment.
+
+The part keeps its pose when the face shows fewer than :data:`MIN_FACE_POINTS` points or
+its plane fewer than :data:`MIN_PLANE_INLIERS` inliers. Chosen on ``synth_v1/val`` (README,
+model card): overall R_e 12.4 -> 10.7 deg, A10 32.7 -> 35.4 %, line handles' A10 4.4 ->
+20.4 %.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from yoeo_robot.geometry import plane_hypotheses
+from yoeo_robot.parts import CLASS_IDS, PartEstimate
+
+__all__ = [
+    "FACE_CLASSES",
+    "FACE_REACH_M",
+    "MIN_FACE_POINTS",
+    "MIN_PLANE_INLIERS",
+    "PLANE_TOLERANCE_M",
+    "face_normal",
+    "mount_on_face",
+]
+
+FACE_CLASSES = ("line_fixed_handle", "round_fixed_handle", "slider_button", "hinge_knob")
+"""The classes whose z axis is the outward normal of the face they stand on."""
+FACE_REACH_M = 0.04
+"""How far beyond the part's largest half extent the face's points are taken [m]."""
+PLANE_TOLERANCE_M = 0.005
+"""RANSAC inlier distance of the face's plane [m]."""
+MAX_BAR_TURN_RAD = np.deg2rad(15.0)
+"""A line handle's x stays the network's (made normal to z) unless it is further than this
+from the direction of the handle's bar."""
+MIN_FACE_POINTS = 20
+MIN_PLANE_INLIERS = 10
+PLANE_HYPOTHESES = 100
+
+
+def face_normal(points: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
+    """Unit normal (3,) of the dominant plane of ``points`` (N,3), turned toward the origin
+    (the camera); None when there are too few points or no plane holds enough of them."""
+    if len(points) < MIN_FACE_POINTS:
+        return None
+    normals, origins = plane_hypotheses(points, rng, PLANE_HYPOTHESES)
+    if len(normals) == 0:
+        return None
+    distance = np.abs(np.einsum("mkd,kd->mk", points[:, None, :] - origins[None], normals))
+    inliers = distance < PLANE_TOLERANCE_M
+    best = int(np.argmax(inliers.sum(axis=0)))
+    face = points[inliers[:, best]]
+    if len(face) < MIN_PLANE_INLIERS:
+        return None
+    centre = face.mean(axis=0)
+    normal = np.linalg.eigh(np.cov((face - centre).T))[1][:, 0]
+    return -normal if np.dot(normal, -centre) < 0 else normal
+
+
+def _in_plane(v: np.ndarray, z: np.ndarray) -> np.ndarray | None:
+    """``v`` made normal to the unit ``z`` and unit; None when it is (nearly) along ``z``."""
+    v = v - np.dot(v, z) * z
+    length = float(np.linalg.norm(v))
+    return None if length < 1e-6 else v / length
+
+
+def mount_on_face(
+    part: PartEstimate,
+    points: np.ndarray,
+    sem_label: np.ndarray,
+    npcs: np.ndarray,
+    rng: np.random.Generator,
+    extent_quantile: float = 0.99,
+) -> PartEstimate:
+    """``part`` with its rotation, centre and extents re-read from the face it stands on
+    (module docstring); unchanged when no face is found. ``points`` (N,3) in the camera
+    frame, ``sem_label`` (N,) and ``npcs`` (N,3) per point; ``part.point_index`` indexes them.
+    """
+    index = np.asarray(part.point_index)
+    if len(index) < 3:
+        return part
+    own = points[index]
+    middle = np.median(own, axis=0)
+    member = np.zeros(len(points), bool)
+    member[index] = True
+    reach = 0.5 * float(np.max(part.extents)) + FACE_REACH_M
+    near = np.linalg.norm(points - middle, axis=1) < reach
+    z = face_normal(points[near & ~member & (sem_label != part.class_id)], rng)
+    if z is None:
+        return part
+    x = _in_plane(np.asarray(part.R)[:, 0], z)
+    if int(part.class_id) == CLASS_IDS["line_fixed_handle"]:
+        flat = own - own.mean(axis=0)
+        flat -= np.outer(flat @ z, z)
+        bar = _in_plane(np.linalg.eigh(np.cov(flat.T))[1][:, 2], z)
+        if bar is not None and (x is None or abs(np.dot(x, bar)) < np.cos(MAX_BAR_TURN_RAD)):
+            x = bar
+    if x is None:
+        return part
+    R = np.stack([x, np.cross(z, x), z], axis=1)
+    t = np.median(own - float(part.scale) * npcs[index] @ R.T, axis=0)
+    half = np.quantile(np.abs((own - t) @ R), extent_quantile, axis=0)
+    return replace(part, R=R, t=t, extents=2.0 * half).with_prior_joint()
