@@ -382,6 +382,9 @@ def test_bench_reports_every_field():
         result = bench_perception(
             points=2048, repeat=2, warmup=1, threads=1, model=est, network_points=1024
         )
+        dense = bench_perception(
+            points=2500, repeat=1, warmup=0, threads=1, model=est, network_points=1024, dense=True
+        )
     finally:
         torch.set_num_threads(threads)
     expected = {
@@ -393,6 +396,8 @@ def test_bench_reports_every_field():
     assert result["threads"] == 1 and result["hz"] > 0 and result["hz_p90"] <= result["hz"]
     assert set(result["stages_ms"]) == {"neighbours", "network", "clustering", "alignment"}
     assert result["peak_mem_mb"] > 50
+    assert not result["dense"] and result["network_passes"] == 1
+    assert dense["dense"] and dense["network_passes"] == 3 and dense["network_points"] == 1024
 
 
 def test_read_cloud_formats(tmp_path, scenes):

@@ -7,7 +7,7 @@ from typing import Annotated
 import typer
 from rich.table import Table
 
-from yoeo_robot.cli.common import CompileOpt, JsonOpt, PrecisionOpt
+from yoeo_robot.cli.common import CompileOpt, DenseOpt, JsonOpt, PrecisionOpt
 from yoeo_robot.console import console, emit_json
 
 
@@ -17,6 +17,12 @@ def _show_perception(result: dict) -> None:
         f"(p90 {result['hz_p90']:.1f} Hz) at {result['points']} points on {result['device_name']}"
         f" ({result['threads']} threads), {result['params_m']:.2f}M parameters, "
         f"weights: {result['weights']}"
+    )
+    passes = result.get("network_passes", 1)
+    console.print(
+        f"the network sees {result['network_points']} points per pass, "
+        f"{passes} pass{'es' if passes != 1 else ''} per call"
+        + (" (dense)" if result.get("dense") and passes > 1 else "")
     )
     if result.get("compiled"):
         console.print("network compiled (torch.compile)")
@@ -59,8 +65,16 @@ def bench(
     ] = False,
     ik_poses: Annotated[int, typer.Option(help="Random IK targets (planning).")] = 1000,
     plan_runs: Annotated[int, typer.Option(help="Whole-plan runs (planning).")] = 20,
+    network_points: Annotated[
+        int | None,
+        typer.Option(
+            "--network-points",
+            help="Points the network sees per pass (default: --points, one pass on all).",
+        ),
+    ] = None,
     precision: PrecisionOpt = "auto",
     compile: CompileOpt = False,
+    dense: DenseOpt = False,
     json_out: JsonOpt = False,
 ) -> None:
     """Measure points-to-poses speed (default), planning (--planning) or a driver (--driver)."""
@@ -99,6 +113,8 @@ def bench(
             model=model,
             precision=precision,
             compile=compile,
+            network_points=network_points,
+            dense=dense,
         )
     if json_out:
         emit_json(result)

@@ -61,7 +61,7 @@ def device_name(device: str) -> str:
 
 
 def _estimator(
-    model: Any, device: str, points: int, precision: str, compile: bool = False
+    model: Any, device: str, points: int, precision: str, compile: bool = False, dense: bool = False
 ) -> tuple[Any, str]:
     """The estimator to time (its network point count set to ``points``) and its weights."""
     from yoeo_robot.perception.estimator import SHIPPED_MODEL, Estimator, load_estimator
@@ -69,17 +69,23 @@ def _estimator(
 
     if isinstance(model, Estimator):
         model.num_points = points
+        model.dense = dense
         return model, str(model.path) if model.path else "in-memory model"
     if model is None:
         if not SHIPPED_MODEL.is_file():
             # speed does not depend on the weights for the network; flagged in the result
             untrained = Estimator(
-                YoeoNet(), device=device, num_points=points, precision=precision, compile=compile
+                YoeoNet(),
+                device=device,
+                num_points=points,
+                precision=precision,
+                compile=compile,
+                dense=dense,
             )
             return untrained, "untrained"
         model = SHIPPED_MODEL
     estimator = load_estimator(
-        model, device=device, num_points=points, precision=precision, compile=compile
+        model, device=device, num_points=points, precision=precision, compile=compile, dense=dense
     )
     return estimator, str(model)
 
@@ -96,6 +102,7 @@ def bench_perception(
     scene: str | Path | None = None,
     precision: str = "auto",
     compile: bool = False,
+    dense: bool = False,
 ) -> dict[str, Any]:
     """Median points-to-poses rate and per-stage times of one estimator call.
 
@@ -111,13 +118,16 @@ def bench_perception(
         scene: scene file whose object points are timed (None = the packaged sample).
         precision: ``auto``, ``fp32`` or ``bf16`` (an Estimator passed in keeps its own).
         compile: compile the network with ``torch.compile`` at load (not timed).
+        dense: with ``network_points`` below ``points``, every point goes through the
+            network, in ``ceil(points / network_points)`` subsets (dense inference).
 
     Returns a dict with ``hz`` (median), ``hz_p90`` (rate at the 90th-percentile latency),
     ``points``, ``device``, ``device_name``, ``threads``, ``params_m``, ``stages_ms``
     (median per stage [ms]), ``total_ms`` (median), ``peak_mem_mb`` (RSS high-water on the
     CPU, ``torch.cuda.max_memory_allocated`` on a GPU), ``weights``, ``repeat`` and
     ``parts_found`` (median count), ``network_points``, ``cloud`` (its source), ``precision``,
-    ``compiled`` and ``compile_error`` (why compiling failed, or "").
+    ``compiled`` and ``compile_error`` (why compiling failed, or ""), ``dense`` and
+    ``network_passes`` (subsets of ``network_points`` per call).
     """
     import torch
 
@@ -133,7 +143,7 @@ def bench_perception(
             raise InputError(f"threads must be at least 1, got {threads}", key="threads")
         torch.set_num_threads(int(threads))
     net_points = int(network_points or points)
-    estimator, weights = _estimator(model, dev, net_points, precision, compile)
+    estimator, weights = _estimator(model, dev, net_points, precision, compile, dense)
     cloud, cloud_name = bench_cloud(points, scene, seed)
     if dev.startswith("cuda"):
         torch.cuda.reset_peak_memory_stats()
@@ -170,4 +180,6 @@ def bench_perception(
         "precision": estimator.precision,
         "compiled": bool(estimator.compiled),
         "compile_error": estimator.compile_error,
+        "dense": bool(dense),
+        "network_passes": len(estimator._network_subsets(int(points))[1]),
     }
