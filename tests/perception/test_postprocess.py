@@ -241,11 +241,13 @@ def test_point_counts_grow_with_the_density_of_a_dense_cloud():
     drawer, knob = dense.class_params(5), dense.class_params(8)
     base_knob = DEFAULT_CLASS_PARAMS["hinge_knob"]
     assert (drawer.min_points, drawer.core_points) == (60, 15)  # the override, times 3
-    assert (knob.min_points, knob.core_points) == (12, 6)  # a small part: times 1.5
+    base_knob = DEFAULT_CLASS_PARAMS["hinge_knob"]
+    grown = (round(base_knob.min_points * 1.5), max(1, round(base_knob.core_points * 1.5)))
+    assert (knob.min_points, knob.core_points) == grown  # a small part: times 1.5
     assert (knob.radius_m, knob.inlier_threshold_m) == (
         base_knob.radius_m,
         base_knob.inlier_threshold_m,
     )
     # never below the counts given
-    assert dense.for_density(1.5).class_params(8).min_points == 12
+    assert dense.for_density(1.5).class_params(8).min_points == grown[0]
     assert config.for_density(1.5).class_params(8).min_points == base_knob.min_points

@@ -30,7 +30,12 @@ from yoeo_robot.errors import InputError
 from yoeo_robot.parts import CLASS_NAMES, PartEstimate
 from yoeo_robot.perception.align import ransac_umeyama
 from yoeo_robot.perception.cluster import Cluster, ClusterParams, cluster_by_class
-from yoeo_robot.perception.mounted import FACE_CLASSES, mount_on_face
+from yoeo_robot.perception.faces import (
+    FACE_CLASSES,
+    PANEL_CLASSES,
+    mount_on_face,
+    square_to_face,
+)
 
 __all__ = [
     "DEFAULT_CLASS_PARAMS",
@@ -77,13 +82,13 @@ def _params(radius_m: float, min_points: int, core: int, inlier_m: float) -> Par
 # (synth_handle/val A10 30.9 % at 1.5 cm, 42.6 % at 4 cm, 44.1 % at 5 cm).
 DEFAULT_CLASS_PARAMS: dict[str, PartClassParams] = {
     "line_fixed_handle": _params(0.030, 10, 5, 0.012),
-    "round_fixed_handle": _params(0.030, 8, 4, 0.008),
-    "slider_button": _params(0.030, 8, 4, 0.008),
+    "round_fixed_handle": _params(0.030, 5, 3, 0.008),
+    "slider_button": _params(0.030, 5, 3, 0.008),
     "hinge_door": _params(0.040, 40, 20, 0.040),
     "slider_drawer": _params(0.030, 30, 15, 0.030),
     "slider_lid": _params(0.030, 30, 15, 0.030),
     "hinge_lid": _params(0.040, 40, 20, 0.040),
-    "hinge_knob": _params(0.030, 8, 4, 0.008),
+    "hinge_knob": _params(0.030, 5, 3, 0.008),
     "hinge_handle": _params(0.040, 10, 5, 0.016),
 }
 
@@ -122,11 +127,16 @@ class PostprocessConfig(StrictModel):
     face_classes: list[str] = Field(
         default_factory=lambda: list(FACE_CLASSES),
         description="Classes whose z axis is re-read from the face they stand on "
-        "(yoeo_robot.perception.mounted); [] keeps the alignment's rotation.",
+        "(yoeo_robot.perception.faces); [] keeps the alignment's rotation.",
+    )
+    panel_classes: list[str] = Field(
+        default_factory=lambda: list(PANEL_CLASSES),
+        description="Classes whose z axis is turned onto the normal of their own main face "
+        "(yoeo_robot.perception.faces); [] keeps the alignment's rotation.",
     )
     seed: int = Field(default=0, description="Seed of the RANSAC sampling (deterministic).")
 
-    @field_validator("classes", "face_classes")
+    @field_validator("classes", "face_classes", "panel_classes")
     @classmethod
     def _known_classes(cls, value):
         unknown = sorted(set(value) - set(DEFAULT_CLASS_PARAMS))
@@ -240,8 +250,9 @@ def run_postprocess(
         config: parameters; the defaults when None.
 
     A part's score is the mean class score of its points times its RANSAC inlier ratio.
-    Parts of ``config.face_classes`` then take their rotation from the face they stand on
-    (:mod:`yoeo_robot.perception.mounted`).
+    Parts of ``config.face_classes`` then take their rotation from the face they stand on,
+    and those of ``config.panel_classes`` their z axis from their own main face
+    (:mod:`yoeo_robot.perception.faces`).
     """
     config = config or PostprocessConfig()
     points = np.asarray(points, dtype=float)
@@ -292,9 +303,12 @@ def run_postprocess(
             point_index=idx,
         )
         part = part.with_prior_joint()
-        if CLASS_NAMES[int(cluster.class_id)] in config.face_classes:
+        name = CLASS_NAMES[int(cluster.class_id)]
+        if name in config.face_classes:
             rng = np.random.default_rng([config.seed, number])
             part = mount_on_face(part, points, sem_label, npcs, rng, config.extent_quantile)
+        elif name in config.panel_classes:
+            part = square_to_face(part, points, np.random.default_rng([config.seed, number]))
         parts.append(part)
     aligned = time.perf_counter()
     parts.sort(key=lambda p: -p.score)

@@ -7,7 +7,7 @@ import pytest
 
 from yoeo_robot.geometry import rotation_about
 from yoeo_robot.parts import PartClass, PartEstimate
-from yoeo_robot.perception.mounted import face_normal, mount_on_face
+from yoeo_robot.perception.faces import face_normal, mount_on_face, square_to_face
 from yoeo_robot.perception.postprocess import PostprocessConfig
 
 # a door 1 m in front of the camera, turned 30 deg about the vertical; its outward normal
@@ -106,3 +106,31 @@ def test_face_classes_are_configurable_and_checked():
     assert PostprocessConfig(face_classes=[]).face_classes == []
     with pytest.raises(ValueError, match="unknown part class"):
         PostprocessConfig(face_classes=["knobs"])
+
+
+@pytest.mark.parametrize(("tilt_deg", "turned"), [(12.0, True), (45.0, False)])
+def test_a_drawer_turns_onto_its_fronts_plane_unless_far_off(tilt_deg, turned):
+    rng = np.random.default_rng(3)
+    front = np.column_stack([rng.uniform(-0.2, 0.2, (800, 2)), np.zeros(800)])
+    side = np.column_stack([np.full(150, 0.2), rng.uniform(-0.2, 0.2, 150), -rng.random(150) * 0.3])
+    points = _on_door(np.concatenate([front, side])) + rng.normal(0.0, 0.001, (950, 3))
+    tilted = DOOR_R @ rotation_about([1, 0, 0], np.deg2rad(tilt_deg))
+    part = PartEstimate(
+        class_id=int(PartClass.slider_drawer),
+        score=0.5,
+        R=tilted,
+        t=DOOR_T + 0.02,
+        scale=0.6,
+        extents=np.array([0.4, 0.4, 0.3]),
+        point_index=np.arange(950),
+    ).with_prior_joint()
+    squared = square_to_face(part, points, rng)
+    if turned:
+        assert _angle(squared.R[:, 2], DOOR_R[:, 2]) < 1.0
+        assert np.dot(squared.R[:, 2], tilted[:, 2]) > 0  # on the network's side
+        assert _angle(squared.joint_axis, DOOR_R[:, 2]) < 1.0  # the pull follows
+        assert np.allclose(squared.R.T @ squared.R, np.eye(3), atol=1e-9)
+        # centre and extents stay as aligned
+        assert np.array_equal(squared.t, part.t) and np.array_equal(squared.extents, part.extents)
+    else:
+        assert squared is part

@@ -1,14 +1,15 @@
-"""Parts mounted on a face (fixed handles, knobs, buttons): their z axis from that face.
+"""Part axes from the faces their points show: a plane through many points is good to a
+degree, the network's rotation to several.
 
-A fixed handle, a knob or a button stands on a face of its parent (a door, a drawer's front,
-a lid's top). By the canonical frames of the scene-format spec its z axis points outward
-from that face, so z is the face's outward normal; a line handle's x runs along its bar.
-The network's NPCS says this poorly for such small parts: they hold 1-2 % of an object's
-points, and the RANSAC-Umeyama rotation of the shipped model was 30-37 deg off on
-``synth_v1/val`` for line handles and knobs. The face around the part holds hundreds of
-points, and a plane through them gives its normal to a degree.
+Two steps, after the RANSAC-Umeyama alignment (:mod:`yoeo_robot.perception.postprocess`):
 
-For each part of a :data:`FACE_CLASSES` class:
+**Mounted parts** (:data:`FACE_CLASSES`: fixed handles, knobs, buttons) stand on a face of
+their parent (a door, a drawer's front, a lid's top). By the canonical frames of the
+scene-format spec their z axis points outward from that face, so z is the face's outward
+normal; a line handle's x runs along its bar. The network's NPCS says this poorly for such
+small parts: they hold 1-2 % of an object's points, and the shipped model's rotation was
+30-37 deg off on ``synth_v1/val`` for line handles and knobs. The face around the part holds
+hundreds of points. For each such part (:func:`mount_on_face`):
 
 - the face: the points within the part's largest half extent plus :data:`FACE_REACH_M` of
   the part's median point that are neither the part's own nor labelled its class; a RANSAC
@@ -24,9 +25,19 @@ For each part of a :data:`FACE_CLASSES` class:
   alignment.
 
 The part keeps its pose when the face shows fewer than :data:`MIN_FACE_POINTS` points or
-its plane fewer than :data:`MIN_PLANE_INLIERS` inliers. Chosen on ``synth_v1/val`` (README,
-model card): overall R_e 12.4 -> 10.7 deg, A10 32.7 -> 35.4 %, line handles' A10 4.4 ->
-20.4 %.
+its plane fewer than :data:`MIN_PLANE_INLIERS` inliers.
+
+**Panels** (:data:`PANEL_CLASSES`: doors, drawers, hinged lids): z is the normal of the
+part's own main face (a door's outer face, a drawer's front, a lid's top). The dominant
+plane of the part's points, as above but on its own points, turned to the side of the
+network's z, replaces z when it lies within :data:`MAX_PANEL_TURN_RAD` of it (further off,
+the plane is more likely a drawer's side or a strip of wall than its front); x is the
+network's x made normal to it. Centre and extents stay as aligned (re-reading them in the
+new frame cost box IoU on the validation split). :func:`square_to_face`.
+
+Chosen on ``synth_v1/val`` (README, model card), with dense inference: the mounted parts
+took R_e 12.4 -> 9.0 deg and A10 32.7 -> 40.0 % (with their 3 cm clustering radius); the
+panels then R_e 8.9 -> 8.1 deg and A10 40.7 -> 41.0 % (drawers' A10 21 -> 29 %).
 """
 
 from __future__ import annotations
@@ -41,15 +52,22 @@ from yoeo_robot.parts import CLASS_IDS, PartEstimate
 __all__ = [
     "FACE_CLASSES",
     "FACE_REACH_M",
+    "MAX_PANEL_TURN_RAD",
     "MIN_FACE_POINTS",
     "MIN_PLANE_INLIERS",
+    "PANEL_CLASSES",
     "PLANE_TOLERANCE_M",
     "face_normal",
     "mount_on_face",
+    "square_to_face",
 ]
 
 FACE_CLASSES = ("line_fixed_handle", "round_fixed_handle", "slider_button", "hinge_knob")
 """The classes whose z axis is the outward normal of the face they stand on."""
+PANEL_CLASSES = ("hinge_door", "slider_drawer", "hinge_lid")
+"""The classes whose z axis is the normal of their own main face."""
+MAX_PANEL_TURN_RAD = np.deg2rad(30.0)
+"""A panel's z is replaced by its plane's normal only within this angle of the network's."""
 FACE_REACH_M = 0.04
 """How far beyond the part's largest half extent the face's points are taken [m]."""
 PLANE_TOLERANCE_M = 0.005
@@ -125,3 +143,24 @@ def mount_on_face(
     t = np.median(own - float(part.scale) * npcs[index] @ R.T, axis=0)
     half = np.quantile(np.abs((own - t) @ R), extent_quantile, axis=0)
     return replace(part, R=R, t=t, extents=2.0 * half).with_prior_joint()
+
+
+def square_to_face(
+    part: PartEstimate, points: np.ndarray, rng: np.random.Generator
+) -> PartEstimate:
+    """``part`` (a door, drawer or lid) with its z turned onto the normal of the dominant
+    plane of its own points (module docstring); unchanged when there is no such plane or it
+    lies further than :data:`MAX_PANEL_TURN_RAD` from the network's z."""
+    index = np.asarray(part.point_index)
+    R = np.asarray(part.R)
+    z = face_normal(points[index], rng) if len(index) >= MIN_FACE_POINTS else None
+    if z is None:
+        return part
+    if np.dot(z, R[:, 2]) < 0:
+        z = -z
+    if np.dot(z, R[:, 2]) < np.cos(MAX_PANEL_TURN_RAD):
+        return part
+    x = _in_plane(R[:, 0], z)
+    if x is None:
+        return part
+    return replace(part, R=np.stack([x, np.cross(z, x), z], axis=1)).with_prior_joint()
