@@ -25,12 +25,15 @@ hundreds of points. For each such part (:func:`mount_on_face`):
   alignment.
 
 The part keeps its pose when the face shows fewer than :data:`MIN_FACE_POINTS` points or
-its plane fewer than :data:`MIN_PLANE_INLIERS` inliers.
+its plane fewer than :data:`MIN_PLANE_INLIERS` inliers, and when the face's normal lies
+within :data:`MIN_TURN_RAD` of the aligned z (and a line handle's x stays): then the
+alignment is as good as the plane.
 
 **Panels** (:data:`PANEL_CLASSES`: doors, drawers, hinged lids): z is the normal of the
 part's own main face (a door's outer face, a drawer's front, a lid's top). The dominant
 plane of the part's points, as above but on its own points, turned to the side of the
-network's z, replaces z when it lies within :data:`MAX_PANEL_TURN_RAD` of it (further off,
+network's z, replaces z when it lies within :data:`MAX_PANEL_TURN_RAD` of it, and more than
+:data:`MIN_TURN_RAD` from it (further off,
 the plane is more likely a drawer's side or a strip of wall than its front); x is the
 network's x made normal to it. Centre and extents stay as aligned (re-reading them in the
 new frame cost box IoU on the validation split). :func:`square_to_face`.
@@ -57,6 +60,7 @@ __all__ = [
     "MAX_PANEL_TURN_RAD",
     "MIN_FACE_POINTS",
     "MIN_PLANE_INLIERS",
+    "MIN_TURN_RAD",
     "PANEL_CLASSES",
     "PLANE_TOLERANCE_M",
     "face_normal",
@@ -66,6 +70,9 @@ __all__ = [
 
 FACE_CLASSES = ("line_fixed_handle", "round_fixed_handle", "slider_button", "hinge_knob")
 """The classes whose z axis is the outward normal of the face they stand on."""
+MIN_TURN_RAD = np.deg2rad(2.0)
+"""A face whose normal lies within this angle of the aligned z leaves the pose as aligned
+(about what a plane through a few hundred noisy points is good to)."""
 PANEL_CLASSES = ("hinge_door", "slider_drawer", "hinge_lid")
 """The classes whose z axis is the normal of their own main face."""
 MAX_PANEL_TURN_RAD = np.deg2rad(30.0)
@@ -139,14 +146,17 @@ def mount_on_face(
     if z is None:
         return part
     x = _in_plane(np.asarray(part.R)[:, 0], z)
+    along_bar = False
     if int(part.class_id) == CLASS_IDS["line_fixed_handle"]:
         flat = own - own.mean(axis=0)
         flat -= np.outer(flat @ z, z)
         bar = _in_plane(np.linalg.eigh(np.cov(flat.T))[1][:, 2], z)
         if bar is not None and (x is None or abs(np.dot(x, bar)) < np.cos(MAX_BAR_TURN_RAD)):
-            x = bar
+            x, along_bar = bar, True
     if x is None:
         return part
+    if not along_bar and np.dot(z, np.asarray(part.R)[:, 2]) > np.cos(MIN_TURN_RAD):
+        return part  # the face agrees with the alignment
     R = np.stack([x, np.cross(z, x), z], axis=1)
     t = np.median(own - float(part.scale) * npcs[index] @ R.T, axis=0)
     half = np.quantile(np.abs((own - t) @ R), extent_quantile, axis=0)
@@ -166,7 +176,7 @@ def square_to_face(
         return part
     if np.dot(z, R[:, 2]) < 0:
         z = -z
-    if np.dot(z, R[:, 2]) < np.cos(MAX_PANEL_TURN_RAD):
+    if not np.cos(MAX_PANEL_TURN_RAD) <= np.dot(z, R[:, 2]) <= np.cos(MIN_TURN_RAD):
         return part
     x = _in_plane(R[:, 0], z)
     if x is None:
