@@ -2,12 +2,20 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from yoeo_robot.geometry import rotation_about
 from yoeo_robot.parts import PartClass, PartEstimate
-from yoeo_robot.perception.faces import face_normal, mount_on_face, square_to_face
+from yoeo_robot.perception.faces import (
+    face_normal,
+    mount_on_face,
+    outline_angle,
+    snap_to_outline,
+    square_to_face,
+)
 from yoeo_robot.perception.postprocess import PostprocessConfig
 
 # a door 1 m in front of the camera, turned 30 deg about the vertical; its outward normal
@@ -134,3 +142,41 @@ def test_a_drawer_turns_onto_its_fronts_plane_unless_far_off(tilt_deg, turned):
         assert np.array_equal(squared.t, part.t) and np.array_equal(squared.extents, part.extents)
     else:
         assert squared is part
+
+
+@pytest.mark.parametrize("deg", [0.0, 17.0, 63.0, 89.0])
+def test_outline_angle_of_a_turned_rectangle(deg):
+    rng = np.random.default_rng(4)
+    xy = (rng.random((600, 2)) - 0.5) * [0.5, 0.3]
+    a = np.deg2rad(deg)
+    turned = xy @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])
+    found = np.rad2deg(outline_angle(turned))
+    assert min(abs(found - deg % 90), 90 - abs(found - deg % 90)) < 1.0
+    assert outline_angle(np.zeros((5, 2))) is None  # no area
+
+
+@pytest.mark.parametrize(("turn_deg", "snapped"), [(12.0, True), (-8.0, True), (35.0, False)])
+def test_a_door_turns_onto_its_outline_unless_far_off(turn_deg, snapped):
+    rng = np.random.default_rng(5)
+    face = np.column_stack([(rng.random((900, 2)) - 0.5) * [0.45, 0.7], np.zeros(900)])
+    points = _on_door(face)
+    turned = DOOR_R @ rotation_about([0, 0, 1], np.deg2rad(turn_deg))
+    part = PartEstimate(
+        class_id=int(PartClass.hinge_door),
+        score=0.5,
+        R=turned,
+        t=DOOR_T,
+        scale=0.85,
+        extents=np.array([0.45, 0.7, 0.02]),
+        point_index=np.arange(900),
+    ).with_prior_joint()
+    out = snap_to_outline(part, points)
+    if snapped:
+        assert _angle(out.R[:, 0], DOOR_R[:, 0]) < 1.0
+        assert _angle(out.R[:, 2], DOOR_R[:, 2]) < 1e-6  # about z only
+        assert _angle(out.joint_axis, DOOR_R[:, 0]) < 1.0  # the hinge follows
+    else:
+        assert out is part
+    # a box already on its outline stays exactly as aligned
+    on = replace(part, R=DOOR_R)
+    assert snap_to_outline(on, points) is on

@@ -35,8 +35,13 @@ plane of the part's points, as above but on its own points, turned to the side o
 network's z, replaces z when it lies within :data:`MAX_PANEL_TURN_RAD` of it, and more than
 :data:`MIN_TURN_RAD` from it (further off,
 the plane is more likely a drawer's side or a strip of wall than its front); x is the
-network's x made normal to it. Centre and extents stay as aligned (re-reading them in the
-new frame cost box IoU on the validation split). :func:`square_to_face`.
+network's x made normal to it (:func:`square_to_face`). Then the box turns about its z onto
+the nearest side of the minimum-area rectangle around its points seen along z (a door, a
+drawer's front and a lid are rectangles, and one of their edges runs along x), when that
+side lies within :data:`MAX_OUTLINE_TURN_RAD` of x and more than :data:`MIN_TURN_RAD` from
+it (:func:`snap_to_outline`). Centre and
+extents stay as aligned (re-reading them in the new frame cost box IoU on the validation
+split).
 
 Chosen on ``synth_v1/val`` (README, model card), with dense inference: the mounted parts
 took R_e 12.4 -> 9.0 deg and A10 32.7 -> 40.0 % (with their 3 cm clustering radius); the
@@ -57,6 +62,7 @@ from yoeo_robot.parts import CLASS_IDS, PartEstimate
 __all__ = [
     "FACE_CLASSES",
     "FACE_REACH_M",
+    "MAX_OUTLINE_TURN_RAD",
     "MAX_PANEL_TURN_RAD",
     "MIN_FACE_POINTS",
     "MIN_PLANE_INLIERS",
@@ -65,6 +71,8 @@ __all__ = [
     "PLANE_TOLERANCE_M",
     "face_normal",
     "mount_on_face",
+    "outline_angle",
+    "snap_to_outline",
     "square_to_face",
 ]
 
@@ -74,6 +82,8 @@ MIN_TURN_RAD = np.deg2rad(2.0)
 """A face whose normal lies within this angle of the aligned z leaves the pose as aligned
 (about what a plane through a few hundred noisy points is good to)."""
 PANEL_CLASSES = ("hinge_door", "slider_drawer", "hinge_lid")
+MAX_OUTLINE_TURN_RAD = np.deg2rad(30.0)
+"""A panel turns about its z onto its outline's nearest side only within this angle."""
 """The classes whose z axis is the normal of their own main face."""
 MAX_PANEL_TURN_RAD = np.deg2rad(30.0)
 """A panel's z is replaced by its plane's normal only within this angle of the network's."""
@@ -182,3 +192,45 @@ def square_to_face(
     if x is None:
         return part
     return replace(part, R=np.stack([x, np.cross(z, x), z], axis=1)).with_prior_joint()
+
+
+def outline_angle(xy: np.ndarray) -> float | None:
+    """Angle in [0, pi/2) [rad] of the minimum-area rectangle around the 2-D points ``xy``
+    (M,2): one of its sides runs at that angle, the other at 90 deg to it. None when the
+    points span no area."""
+    from scipy.spatial import ConvexHull, QhullError
+
+    try:
+        hull = xy[ConvexHull(xy).vertices]
+    except (QhullError, ValueError):
+        return None
+    edges = np.roll(hull, -1, axis=0) - hull
+    angles = np.unique(np.arctan2(edges[:, 1], edges[:, 0]) % (np.pi / 2))
+    cos, sin = np.cos(angles), np.sin(angles)
+    # the hull's extent along each candidate's two sides (rotating calipers)
+    u = hull @ np.stack([cos, sin])
+    v = hull @ np.stack([-sin, cos])
+    area = np.ptp(u, axis=0) * np.ptp(v, axis=0)
+    return float(angles[int(np.argmin(area))])
+
+
+def snap_to_outline(part: PartEstimate, points: np.ndarray) -> PartEstimate:
+    """``part`` (a door, drawer or lid) turned about its z onto the nearest side of the
+    minimum-area rectangle around its points seen along z, when that side lies within
+    :data:`MAX_OUTLINE_TURN_RAD` of its x and more than :data:`MIN_TURN_RAD` from it
+    (module docstring); unchanged otherwise."""
+    index = np.asarray(part.point_index)
+    if len(index) < MIN_FACE_POINTS:
+        return part
+    R = np.asarray(part.R)
+    local = (points[index] - np.asarray(part.t)) @ R
+    angle = outline_angle(local[:, :2])
+    if angle is None:
+        return part
+    # the rectangle's sides nearest the box's x: at angle or angle - 90 deg
+    turn = angle if angle <= np.pi / 4 else angle - np.pi / 2
+    if not MIN_TURN_RAD <= abs(turn) <= MAX_OUTLINE_TURN_RAD:
+        return part
+    c, s = np.cos(turn), np.sin(turn)
+    about_z = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return replace(part, R=R @ about_z).with_prior_joint()

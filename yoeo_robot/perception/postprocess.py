@@ -34,6 +34,7 @@ from yoeo_robot.perception.faces import (
     FACE_CLASSES,
     PANEL_CLASSES,
     mount_on_face,
+    snap_to_outline,
     square_to_face,
 )
 
@@ -131,8 +132,9 @@ class PostprocessConfig(StrictModel):
     )
     panel_classes: list[str] = Field(
         default_factory=lambda: list(PANEL_CLASSES),
-        description="Classes whose z axis is turned onto the normal of their own main face "
-        "(yoeo_robot.perception.faces); [] keeps the alignment's rotation.",
+        description="Classes whose z axis is turned onto the normal of their own main face, "
+        "and their x onto its outline (yoeo_robot.perception.faces); [] keeps the "
+        "alignment's rotation.",
     )
     seed: int = Field(default=0, description="Seed of the RANSAC sampling (deterministic).")
 
@@ -309,6 +311,7 @@ def run_postprocess(
             part = mount_on_face(part, points, sem_label, npcs, rng, config.extent_quantile)
         elif name in config.panel_classes:
             part = square_to_face(part, points, np.random.default_rng([config.seed, number]))
+            part = snap_to_outline(part, points)
         parts.append(part)
     aligned = time.perf_counter()
     parts.sort(key=lambda p: -p.score)
