@@ -47,7 +47,8 @@ Chosen on ``synth_v1/val`` (README, model card), with dense inference: the mount
 took R_e 12.4 -> 9.0 deg and A10 32.7 -> 40.0 % (with their 3 cm clustering radius); the
 panels then R_e 8.9 -> 8.1 deg and A10 40.7 -> 41.6 % (drawers' A10 21 -> 29 %). A plane's
 hypotheses are scored on :data:`PLANE_SCORE_POINTS` of its points (the same figures within
-0.15 points, 7 ms less per view at 8192 points).
+0.15 points, 7 ms less per view at 8192 points). The outline step then took R_e 8.3 -> 7.0
+deg, A5 30.8 -> 36.2 % and A10 41.6 -> 43.5 % (20 deg instead of 30: 7.0 deg, 43.1 %).
 """
 
 from __future__ import annotations
