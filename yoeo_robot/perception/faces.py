@@ -47,8 +47,10 @@ Chosen on ``synth_v1/val`` (README, model card), with dense inference: the mount
 took R_e 12.4 -> 9.0 deg and A10 32.7 -> 40.0 % (with their 3 cm clustering radius); the
 panels then R_e 8.9 -> 8.1 deg and A10 40.7 -> 41.6 % (drawers' A10 21 -> 29 %). A plane's
 hypotheses are scored on :data:`PLANE_SCORE_POINTS` of its points (the same figures within
-0.15 points, 7 ms less per view at 8192 points). The outline step then took R_e 8.3 -> 7.0
-deg, A5 30.8 -> 36.2 % and A10 41.6 -> 43.5 % (20 deg instead of 30: 7.0 deg, 43.1 %).
+0.15 points, 7 ms less per view at 8192 points). The outline step (15 deg) then took R_e 8.3 ->
+7.2 deg, A5 30.8 -> 35.6 % and A10 41.6 -> 43.0 %, and on ``synth_closed/val`` R_e 6.7 -> 6.3
+deg, A5 23.5 -> 25.3 % and A10 30.7 -> 30.8 %. 30 deg was better on the first (A10 43.5 %)
+and worse on the second (29.9 %: doors 57.1 -> 52.4 %), 10 deg worse on the first (41.8 %).
 """
 
 from __future__ import annotations
@@ -83,7 +85,7 @@ MIN_TURN_RAD = np.deg2rad(2.0)
 """A face whose normal lies within this angle of the aligned z leaves the pose as aligned
 (about what a plane through a few hundred noisy points is good to)."""
 PANEL_CLASSES = ("hinge_door", "slider_drawer", "hinge_lid")
-MAX_OUTLINE_TURN_RAD = np.deg2rad(30.0)
+MAX_OUTLINE_TURN_RAD = np.deg2rad(15.0)
 """A panel turns about its z onto its outline's nearest side only within this angle."""
 """The classes whose z axis is the normal of their own main face."""
 MAX_PANEL_TURN_RAD = np.deg2rad(30.0)
