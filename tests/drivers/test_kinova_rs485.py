@@ -31,8 +31,9 @@ def _config(**fields) -> KinovaRs485Config:
     bus = dict(interface="virtual", channel=f"yoeo-test-{next(_channels)}", baudrate=115200)
     bus.update(fields.pop("bus", {}))
     # real time on a shared, busy test machine: a watchdog and a reply timeout with wide
-    # margins (the YAML ships 80 ms and 20 ms); the tests check behaviour, not timing
-    bus.setdefault("reply_timeout_ms", 300.0)
+    # margins (the YAML ships 80 ms and 20 ms; 300 ms was once not enough on a loaded 2-core
+    # machine); the tests check behaviour, not timing
+    bus.setdefault("reply_timeout_ms", 1000.0)
     safety = dict(watchdog_ms=500.0)
     safety.update(fields.pop("safety", {}))
     return KinovaRs485Config(bus=bus, safety=safety, **fields)
@@ -133,7 +134,8 @@ def test_fault_without_clear_is_a_nack(rig):
 
 
 def test_silent_actuator_times_out(rig):
-    arm, emulator = rig()
+    # a short timeout: the fault must stop the motion within its first third
+    arm, emulator = rig(bus=dict(reply_timeout_ms=300.0))
     with arm:
         arm.read_state()  # takes the answers of the connect exchange
         emulator.silence(0x13)
@@ -186,7 +188,7 @@ def test_over_a_pseudo_terminal_with_the_serial_framing():
     device_bus = Rs485SerialBus(port=master)
     emulator = ActuatorSetEmulator(device_bus).start()
     config = KinovaRs485Config(
-        bus=dict(interface="serial", channel=name, baudrate=115200, reply_timeout_ms=300.0),
+        bus=dict(interface="serial", channel=name, baudrate=115200, reply_timeout_ms=1000.0),
         safety=dict(watchdog_ms=500.0),
     )
     arm = open_driver(config, fk=j2n6s300_fk, home_q=np.deg2rad(HOME_DEG))
