@@ -12,7 +12,6 @@ from yoeo_robot.parts import PartClass, PartEstimate
 from yoeo_robot.perception.faces import (
     face_normal,
     mount_on_face,
-    outline_angle,
     snap_to_outline,
     square_to_face,
 )
@@ -144,17 +143,6 @@ def test_a_drawer_turns_onto_its_fronts_plane_unless_far_off(tilt_deg, turned):
         assert squared is part
 
 
-@pytest.mark.parametrize("deg", [0.0, 17.0, 63.0, 89.0])
-def test_outline_angle_of_a_turned_rectangle(deg):
-    rng = np.random.default_rng(4)
-    xy = (rng.random((600, 2)) - 0.5) * [0.5, 0.3]
-    a = np.deg2rad(deg)
-    turned = xy @ np.array([[np.cos(a), np.sin(a)], [-np.sin(a), np.cos(a)]])
-    found = np.rad2deg(outline_angle(turned))
-    assert min(abs(found - deg % 90), 90 - abs(found - deg % 90)) < 1.0
-    assert outline_angle(np.zeros((5, 2))) is None  # no area
-
-
 @pytest.mark.parametrize(("turn_deg", "snapped"), [(12.0, True), (-8.0, True), (35.0, False)])
 def test_a_door_turns_onto_its_outline_unless_far_off(turn_deg, snapped):
     rng = np.random.default_rng(5)
@@ -180,3 +168,6 @@ def test_a_door_turns_onto_its_outline_unless_far_off(turn_deg, snapped):
     # a box already on its outline stays exactly as aligned
     on = replace(part, R=DOOR_R)
     assert snap_to_outline(on, points) is on
+    # and so does one whose points, seen along its z, span no area
+    line = np.column_stack([np.linspace(-0.2, 0.2, 900), np.zeros(900), np.zeros(900)])
+    assert snap_to_outline(part, _on_door(line)) is part

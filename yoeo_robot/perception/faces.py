@@ -36,7 +36,8 @@ network's z, replaces z when it lies within :data:`MAX_PANEL_TURN_RAD` of it, an
 :data:`MIN_TURN_RAD` from it (further off,
 the plane is more likely a drawer's side or a strip of wall than its front); x is the
 network's x made normal to it (:func:`square_to_face`). Then the box turns about its z onto
-the nearest side of the minimum-area rectangle around its points seen along z (a door, a
+the nearest side of the minimum-area rectangle around its points seen along z
+(:func:`~yoeo_robot.segmentation.cluster.min_area_rectangle`; a door, a
 drawer's front and a lid are rectangles, and one of their edges runs along x), when that
 side lies within :data:`MAX_OUTLINE_TURN_RAD` of x and more than :data:`MIN_TURN_RAD` from
 it (:func:`snap_to_outline`). Centre and
@@ -61,6 +62,7 @@ import numpy as np
 
 from yoeo_robot.geometry import plane_hypotheses
 from yoeo_robot.parts import CLASS_IDS, PartEstimate
+from yoeo_robot.segmentation.cluster import min_area_rectangle
 
 __all__ = [
     "FACE_CLASSES",
@@ -74,7 +76,6 @@ __all__ = [
     "PLANE_TOLERANCE_M",
     "face_normal",
     "mount_on_face",
-    "outline_angle",
     "snap_to_outline",
     "square_to_face",
 ]
@@ -197,26 +198,6 @@ def square_to_face(
     return replace(part, R=np.stack([x, np.cross(z, x), z], axis=1)).with_prior_joint()
 
 
-def outline_angle(xy: np.ndarray) -> float | None:
-    """Angle in [0, pi/2) [rad] of the minimum-area rectangle around the 2-D points ``xy``
-    (M,2): one of its sides runs at that angle, the other at 90 deg to it. None when the
-    points span no area."""
-    from scipy.spatial import ConvexHull, QhullError
-
-    try:
-        hull = xy[ConvexHull(xy).vertices]
-    except (QhullError, ValueError):
-        return None
-    edges = np.roll(hull, -1, axis=0) - hull
-    angles = np.unique(np.arctan2(edges[:, 1], edges[:, 0]) % (np.pi / 2))
-    cos, sin = np.cos(angles), np.sin(angles)
-    # the hull's extent along each candidate's two sides (rotating calipers)
-    u = hull @ np.stack([cos, sin])
-    v = hull @ np.stack([-sin, cos])
-    area = np.ptp(u, axis=0) * np.ptp(v, axis=0)
-    return float(angles[int(np.argmin(area))])
-
-
 def snap_to_outline(part: PartEstimate, points: np.ndarray) -> PartEstimate:
     """``part`` (a door, drawer or lid) turned about its z onto the nearest side of the
     minimum-area rectangle around its points seen along z, when that side lies within
@@ -227,9 +208,8 @@ def snap_to_outline(part: PartEstimate, points: np.ndarray) -> PartEstimate:
         return part
     R = np.asarray(part.R)
     local = (points[index] - np.asarray(part.t)) @ R
-    angle = outline_angle(local[:, :2])
-    if angle is None:
-        return part
+    # in [0, 90) deg; 0 when the points span no area, which leaves the part as it is
+    _, _, angle = min_area_rectangle(local[:, :2])
     # the rectangle's sides nearest the box's x: at angle or angle - 90 deg
     turn = angle if angle <= np.pi / 4 else angle - np.pi / 2
     if not MIN_TURN_RAD <= abs(turn) <= MAX_OUTLINE_TURN_RAD:
