@@ -7,6 +7,7 @@ import pytest
 
 from yoeo_robot.geometry import (
     angle_between_rad,
+    dominant_plane,
     first_outside_box,
     invert,
     make_T,
@@ -60,3 +61,13 @@ def test_plane_hypotheses_lie_on_the_plane_of_their_triples_and_skip_degenerate_
     same = np.zeros((5, 3))
     normals, anchors = plane_hypotheses(same, rng, 10)
     assert normals.shape == (0, 3) and anchors.shape == (0, 3)
+
+
+def test_dominant_plane_takes_the_plane_holding_most_points():
+    rng = np.random.default_rng(0)
+    plane = np.column_stack([rng.uniform(-0.3, 0.3, (700, 2)), np.zeros(700)])
+    strip = np.column_stack([rng.uniform(-0.3, 0.3, 200), np.full(200, 0.1), rng.random(200)])
+    points = np.concatenate([plane, strip]) @ rotation_about([1, 1, 0], 0.4).T
+    mask = dominant_plane(points, rng, 100, 0.005, 300)
+    assert mask.shape == (900,) and np.all(mask[:700]) and not np.any(mask[700:])
+    assert dominant_plane(np.zeros((30, 3)), rng, 10, 0.005, 300) is None  # all degenerate

@@ -9,6 +9,7 @@ import numpy as np
 
 __all__ = [
     "angle_between_rad",
+    "dominant_plane",
     "first_outside_box",
     "invert",
     "make_T",
@@ -106,3 +107,27 @@ def plane_hypotheses(
     norms = np.linalg.norm(normals, axis=1)
     keep = norms > 1e-9
     return normals[keep] / norms[keep, None], triples[keep, 0]
+
+
+def dominant_plane(
+    points: np.ndarray,
+    rng: np.random.Generator,
+    hypotheses: int,
+    tolerance_m: float,
+    score_points: int,
+) -> np.ndarray | None:
+    """Mask (N,) of the points (N,3) within ``tolerance_m`` of the plane that holds most of
+    them: RANSAC over ``hypotheses`` planes through three points (:func:`plane_hypotheses`),
+    each scored on at most ``score_points`` random points (a plane through most of thousands
+    of points is as clear on a few hundred), the best one's inliers taken from all. None when
+    every triple drawn is degenerate."""
+    normals, anchors = plane_hypotheses(points, rng, hypotheses)
+    if len(normals) == 0:
+        return None
+    offsets = np.einsum("ij,ij->i", normals, anchors)
+    scored = points
+    if len(points) > score_points:
+        scored = points[rng.choice(len(points), score_points, False)]
+    counts = (np.abs(scored @ normals.T - offsets) < tolerance_m).sum(axis=0)
+    best = int(np.argmax(counts))
+    return np.abs(points @ normals[best] - offsets[best]) < tolerance_m

@@ -60,7 +60,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from yoeo_robot.geometry import plane_hypotheses
+from yoeo_robot.geometry import dominant_plane
 from yoeo_robot.parts import CLASS_IDS, PartEstimate
 from yoeo_robot.segmentation.cluster import min_area_rectangle
 
@@ -109,18 +109,10 @@ def face_normal(points: np.ndarray, rng: np.random.Generator) -> np.ndarray | No
     (the camera); None when there are too few points or no plane holds enough of them."""
     if len(points) < MIN_FACE_POINTS:
         return None
-    normals, origins = plane_hypotheses(points, rng, PLANE_HYPOTHESES)
-    if len(normals) == 0:
+    on_plane = dominant_plane(points, rng, PLANE_HYPOTHESES, PLANE_TOLERANCE_M, PLANE_SCORE_POINTS)
+    if on_plane is None:
         return None
-    # hypotheses scored on a random subset (a plane through most of thousands of points is
-    # as clear on a few hundred), the best one's inliers taken from all
-    judge = points
-    if len(points) > PLANE_SCORE_POINTS:
-        judge = points[rng.choice(len(points), PLANE_SCORE_POINTS, replace=False)]
-    offsets = judge @ normals.T - np.einsum("kd,kd->k", origins, normals)
-    best = int(np.argmax((np.abs(offsets) < PLANE_TOLERANCE_M).sum(axis=0)))
-    distance = np.abs((points - origins[best]) @ normals[best])
-    face = points[distance < PLANE_TOLERANCE_M]
+    face = points[on_plane]
     if len(face) < MIN_PLANE_INLIERS:
         return None
     centre = face.mean(axis=0)

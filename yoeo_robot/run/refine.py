@@ -44,7 +44,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from yoeo_robot.geometry import plane_hypotheses
+from yoeo_robot.geometry import dominant_plane
 from yoeo_robot.parts import CLASS_IDS, PartEstimate
 
 __all__ = ["FACES", "Refinement", "panel_frame", "refine_part", "refine_parts"]
@@ -200,18 +200,9 @@ def _dominant_plane(points: np.ndarray, hypotheses: int = 200) -> np.ndarray | N
     them is tilted or too thick, the plane through most of them is the front."""
     if len(points) < 20:
         return None
-    rng = np.random.default_rng(0)
-    normals, anchors = plane_hypotheses(points, rng, hypotheses)
-    if len(normals) == 0:
-        return None
-    offsets = np.einsum("ij,ij->i", normals, anchors)
-    scored = points if len(points) <= 2000 else points[rng.choice(len(points), 2000, False)]
     # scored in a third of the band: a plane halfway between the front and a strip 3 cm
     # proud of it would hold both within the full band
-    band = PANEL_BAND_M / 3.0
-    counts = (np.abs(scored @ normals.T - offsets) < band).sum(axis=0)
-    best = int(np.argmax(counts))
-    return np.abs(points @ normals[best] - offsets[best]) < band
+    return dominant_plane(points, np.random.default_rng(0), hypotheses, PANEL_BAND_M / 3.0, 2000)
 
 
 def _lid_patch(
