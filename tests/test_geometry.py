@@ -66,7 +66,9 @@ def test_plane_hypotheses_lie_on_the_plane_of_their_triples_and_skip_degenerate_
 def test_dominant_plane_takes_the_plane_holding_most_points():
     rng = np.random.default_rng(0)
     plane = np.column_stack([rng.uniform(-0.3, 0.3, (700, 2)), np.zeros(700)])
-    strip = np.column_stack([rng.uniform(-0.3, 0.3, 200), np.full(200, 0.1), rng.random(200)])
+    strip = np.column_stack(
+        [rng.uniform(-0.3, 0.3, 200), np.full(200, 0.1), rng.uniform(0.02, 0.3, 200)]
+    )
     points = np.concatenate([plane, strip]) @ rotation_about([1, 1, 0], 0.4).T
     mask = dominant_plane(points, rng, 100, 0.005, 300)
     assert mask.shape == (900,) and np.all(mask[:700]) and not np.any(mask[700:])
