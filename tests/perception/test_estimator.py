@@ -102,7 +102,7 @@ def test_outputs_cover_every_input_point():
 @pytest.mark.parametrize(("n", "cap"), [(3000, None), (4096, None), (5000, 3500), (900, None)])
 def test_dense_subsets_cover_every_point_at_the_network_count(n, cap):
     est = Estimator(YoeoNet(TINY), device="cpu", num_points=1024, dense=True, max_points=cap)
-    index, subsets = est._network_subsets(n)
+    index, subsets = est.network_subsets(n)
     seen = min(n, cap or n)
     assert len(index) == seen and np.all(np.diff(index) > 0)
     assert len(subsets) == max(1, -(-seen // 1024))
@@ -112,7 +112,7 @@ def test_dense_subsets_cover_every_point_at_the_network_count(n, cap):
         assert len(subset) == min(n, 1024) and len(np.unique(subset)) == len(subset)
     # the sparse estimator sees one subset of the same count
     sparse = Estimator(YoeoNet(TINY), device="cpu", num_points=1024)
-    index, subsets = sparse._network_subsets(n)
+    index, subsets = sparse.network_subsets(n)
     assert len(subsets) == 1 and len(index) == min(n, 1024)
 
 
@@ -126,7 +126,7 @@ def test_dense_outputs_are_the_networks_own_for_every_point():
     from yoeo_robot.perception.model import normalize_points
     from yoeo_robot.perception.neighbors import build_pyramid
 
-    _, subsets = est._network_subsets(3000)
+    _, subsets = est.network_subsets(3000)
     normalised = [normalize_points(cloud.points[s]) for s in subsets]
     batch = np.stack([xyz for xyz, _, _ in normalised])
     with torch.inference_mode():

@@ -181,5 +181,5 @@ def bench_perception(
         "compiled": bool(estimator.compiled),
         "compile_error": estimator.compile_error,
         "dense": bool(dense),
-        "network_passes": len(estimator._network_subsets(int(points))[1]),
+        "network_passes": len(estimator.network_subsets(int(points))[1]),
     }

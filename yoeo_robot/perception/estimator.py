@@ -306,7 +306,7 @@ class Estimator:
             bias[int(class_id)] = float(log_odds)
         return bias
 
-    def _network_subsets(self, n: int) -> tuple[np.ndarray, list[np.ndarray]]:
+    def network_subsets(self, n: int) -> tuple[np.ndarray, list[np.ndarray]]:
         """The points the network sees (sorted indices) and the subsets it sees them in.
 
         Sparse: one random subset of ``num_points`` (all points when there are no more).
@@ -367,19 +367,17 @@ class Estimator:
         cfg = self.config
 
         t0 = time.perf_counter()
-        net_index, subsets = self._network_subsets(n)
+        net_index, subsets = self.network_subsets(n)
         net_pts = pts[net_index]
-        # each subset normalised on its own, as in training; its points then padded
-        groups = []
-        for subset in subsets:
-            padded = pad_to_min_points(subset, cfg.k, cfg.ratios)
-            xyz, _, scale = normalize_points(pts[subset[padded]])
-            groups.append((subset[padded], xyz, scale))
-        xyz_b = np.stack([g[1] for g in groups])
+        # each subset padded to the network's minimum, then normalised on its own, as in
+        # training: rows (B, M) are the input points the network sees, xyz_b their geometry
+        rows = np.stack([s[pad_to_min_points(s, cfg.k, cfg.ratios)] for s in subsets])
+        normalised = [normalize_points(pts[r]) for r in rows]
+        xyz_b = np.stack([xyz for xyz, _, _ in normalised])
+        scales = np.array([scale for _, _, scale in normalised])
         pyramid = build_pyramid(xyz_b, cfg.k, cfg.ratios, device=self.device, seed=self.seed)
         if cfg.use_colors:
-            grey = np.full((len(groups[0][0]), 3), 0.5, np.float32)
-            c_b = np.stack([cols[g[0]] if cols is not None else grey for g in groups])
+            c_b = cols[rows] if cols is not None else np.full_like(xyz_b, 0.5)
             features_np = np.concatenate([xyz_b, c_b.astype(np.float32)], axis=2)
         else:
             features_np = xyz_b
@@ -399,13 +397,12 @@ class Estimator:
             if out.npcs_index.numel():
                 npcs_t[out.npcs_index] = decode_npcs(out.npcs_logits)
             # every point of net_index once: the first row that holds it
-            rows = np.concatenate([g[0] for g in groups])
-            _, first = np.unique(rows, return_index=True)
+            _, first = np.unique(rows.reshape(-1), return_index=True)
             first_t = torch.from_numpy(first).to(self.device)
             label = label_t.reshape(-1)[first_t].cpu().numpy().astype(np.int64)
             score = score_t.reshape(-1)[first_t].cpu().numpy().astype(np.float64)
             offsets = out.offsets.float().reshape(-1, 3)[first_t].cpu().numpy().astype(np.float64)
-            offsets *= np.repeat([g[2] for g in groups], xyz_b.shape[1])[first][:, None]
+            offsets *= np.repeat(scales, rows.shape[1])[first][:, None]
             npcs = npcs_t[first_t].cpu().numpy().astype(np.float64)
         self._sync()
         t2 = time.perf_counter()

@@ -86,9 +86,9 @@ MIN_TURN_RAD = np.deg2rad(2.0)
 """A face whose normal lies within this angle of the aligned z leaves the pose as aligned
 (about what a plane through a few hundred noisy points is good to)."""
 PANEL_CLASSES = ("hinge_door", "slider_drawer", "hinge_lid")
+"""The classes whose z axis is the normal of their own main face."""
 MAX_OUTLINE_TURN_RAD = np.deg2rad(15.0)
 """A panel turns about its z onto its outline's nearest side only within this angle."""
-"""The classes whose z axis is the normal of their own main face."""
 MAX_PANEL_TURN_RAD = np.deg2rad(30.0)
 """A panel's z is replaced by its plane's normal only within this angle of the network's."""
 FACE_REACH_M = 0.04

@@ -94,9 +94,7 @@ DEFAULT_CLASS_PARAMS: dict[str, PartClassParams] = {
 }
 
 
-SMALL_PART_CLASSES = frozenset(
-    {"line_fixed_handle", "round_fixed_handle", "slider_button", "hinge_knob", "hinge_handle"}
-)
+SMALL_PART_CLASSES = frozenset({*FACE_CLASSES, "hinge_handle"})
 """Classes whose point counts grow by half as much in :meth:`PostprocessConfig.for_density`."""
 
 
@@ -306,12 +304,11 @@ def run_postprocess(
         )
         part = part.with_prior_joint()
         name = CLASS_NAMES[int(cluster.class_id)]
+        rng = np.random.default_rng([config.seed, number])
         if name in config.face_classes:
-            rng = np.random.default_rng([config.seed, number])
             part = mount_on_face(part, points, sem_label, npcs, rng, config.extent_quantile)
         elif name in config.panel_classes:
-            part = square_to_face(part, points, np.random.default_rng([config.seed, number]))
-            part = snap_to_outline(part, points)
+            part = snap_to_outline(square_to_face(part, points, rng), points)
         parts.append(part)
     aligned = time.perf_counter()
     parts.sort(key=lambda p: -p.score)
