@@ -9,11 +9,14 @@ import torch.nn.functional as F
 
 from yoeo_robot.parts import PartClass, symmetry_rotations
 from yoeo_robot.perception.losses import (
+    LossWeights,
     focal_loss,
     offset_l1_loss,
     symmetric_npcs_loss,
     symmetry_candidates,
+    yoeo_loss,
 )
+from yoeo_robot.perception.model import NetOutput
 
 
 def _peaked_logits(npcs: torch.Tensor, bins: int = 100) -> torch.Tensor:
@@ -91,6 +94,30 @@ def test_focal_loss_with_gamma_zero_is_cross_entropy():
         float(F.cross_entropy(logits, target)), rel=1e-5
     )
     assert float(focal_loss(logits, target, 2.0)) < float(focal_loss(logits, target, 0.0))
+
+
+def test_class_weights_scale_each_class_in_the_semantic_loss():
+    torch.manual_seed(0)
+    logits = torch.randn(2, 40, 10)
+    target = torch.randint(0, 10, (2, 40))
+    target[0, :5] = 3
+    empty = torch.zeros(0, dtype=torch.long)
+    out = NetOutput(logits, torch.zeros(2, 40, 3), torch.zeros(0, 3, 100), empty, empty)
+    args = (target, torch.zeros(2, 40, 3), torch.zeros(2, 40, 3), torch.full((2, 40), -1))
+    plain = yoeo_loss(out, *args, heads=("semantic",))["semantic"]
+    weights = [1.0] * 10
+    weights[3] = 5.0
+    weighted = yoeo_loss(
+        out, *args, LossWeights(class_weights=tuple(weights)), heads=("semantic",)
+    )["semantic"]
+    flat_logits, flat_target = logits.reshape(-1, 10), target.reshape(-1)
+    per_point = focal_loss(flat_logits, flat_target, 2.0, torch.ones(10)) * len(flat_target)
+    button = flat_target == 3
+    extra = 4.0 * focal_loss(flat_logits[button], flat_target[button]) * int(button.sum())
+    assert float(weighted) == pytest.approx(float((per_point + extra) / len(flat_target)))
+    assert float(weighted) > float(plain)
+    with pytest.raises(ValueError, match="expected 10"):
+        LossWeights(class_weights=(1.0, 2.0))
 
 
 def test_offset_loss_uses_part_points_only():

@@ -58,6 +58,12 @@ def test_parse_loss_weights():
     weights = parse_loss_weights("npcs=0.5, semantic=2")
     assert (weights.semantic, weights.offset, weights.npcs) == (2.0, 1.0, 0.5)
     assert parse_loss_weights("") == parse_loss_weights("semantic=1")
+    assert parse_loss_weights("").class_weights == ()
+    per_class = parse_loss_weights("slider_button=4, background=0.5, npcs=0.5")
+    assert per_class.npcs == 0.5
+    assert per_class.class_weights == (0.5, 1, 1, 4, 1, 1, 1, 1, 1, 1)
+    with pytest.raises(UsageError, match="unknown loss or class 'button'"):
+        parse_loss_weights("button=4")
     with pytest.raises(UsageError, match="valid: semantic, offset, npcs"):
         parse_loss_weights("pose=1")
     with pytest.raises(UsageError, match="needs a number"):

@@ -54,7 +54,8 @@ def train(
     weights: Annotated[
         str,
         typer.Option(
-            help="Loss weights, e.g. semantic=1,offset=1,npcs=0.5 (names left out keep 1)."
+            help="Loss weights, e.g. semantic=1,offset=1,npcs=0.5; a part class name weighs that "
+            "class in the semantic loss, e.g. slider_button=4 (names left out keep 1)."
         ),
     ] = "",
     json_out: JsonOpt = False,

@@ -40,6 +40,15 @@ class LossWeights:
     """Focusing exponent of the focal loss (0 = plain cross-entropy)."""
     zinf_samples: int = 12
     """Rotations about z tried for classes with a continuous symmetry."""
+    class_weights: tuple[float, ...] = ()
+    """Focal-loss weight of each semantic class, by class id (``NUM_CLASSES`` values); empty
+    weighs every class 1. Raises a rare class's pull (a button is 0.1 % of the points)."""
+
+    def __post_init__(self) -> None:
+        if self.class_weights and len(self.class_weights) != NUM_CLASSES:
+            raise ValueError(
+                f"class_weights has {len(self.class_weights)} values, expected {NUM_CLASSES}"
+            )
 
 
 def focal_loss(
@@ -145,10 +154,14 @@ def yoeo_loss(
     total = out.sem_logits.sum() * 0.0
     part = semantic > 0
     if "semantic" in heads:
+        alpha = None
+        if weights.class_weights:
+            alpha = torch.tensor(weights.class_weights, device=out.sem_logits.device)
         terms["semantic"] = focal_loss(
             out.sem_logits.reshape(-1, out.sem_logits.shape[-1]),
             semantic.reshape(-1),
             weights.focal_gamma,
+            alpha,
         )
         total = total + weights.semantic * terms["semantic"]
     if "offset" in heads:

@@ -27,6 +27,7 @@ from typing import Any
 
 from yoeo_robot.console import console, progress
 from yoeo_robot.errors import InputError, UsageError
+from yoeo_robot.parts import CLASS_IDS, NUM_CLASSES
 from yoeo_robot.perception.dataset import AugmentConfig
 from yoeo_robot.perception.losses import LossWeights
 from yoeo_robot.perception.model import HEADS, ModelConfig
@@ -55,16 +56,23 @@ A comma list of head names (``semantic,npcs``) selects any other combination."""
 
 
 def parse_loss_weights(text: str) -> LossWeights:
-    """Loss weights from ``semantic=1,offset=1,npcs=0.5`` (names left out keep 1.0)."""
+    """Loss weights from ``semantic=1,offset=1,npcs=0.5,slider_button=4``.
+
+    Head names weigh their loss term; part class names (``yoeo_robot.parts.PartClass``,
+    ``background`` included) weigh that class in the semantic focal loss. Names left out
+    keep 1.0.
+    """
     values: dict[str, float] = {}
+    per_class = [1.0] * NUM_CLASSES
     for item in (t.strip() for t in text.split(",")):
         if not item:
             continue
         name, _, number = item.partition("=")
         name = name.strip().lower()
-        if name not in HEADS:
+        if name not in HEADS and name not in CLASS_IDS:
             raise UsageError(
-                f"--weights: unknown loss {name!r} (valid: {', '.join(HEADS)}; e.g. npcs=0.5)"
+                f"--weights: unknown loss or class {name!r} (valid: {', '.join(HEADS)} or a "
+                f"class name such as slider_button; e.g. npcs=0.5)"
             )
         try:
             value = float(number)
@@ -72,7 +80,12 @@ def parse_loss_weights(text: str) -> LossWeights:
             raise UsageError(f"--weights: {item!r} needs a number after '='") from None
         if not math.isfinite(value) or value < 0:
             raise UsageError(f"--weights: {name} must be a finite number >= 0, got {number}")
-        values[name] = value
+        if name in HEADS:
+            values[name] = value
+        else:
+            per_class[CLASS_IDS[name]] = value
+    if any(w != 1.0 for w in per_class):
+        values["class_weights"] = tuple(per_class)
     return LossWeights(**values)
 
 
