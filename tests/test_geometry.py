@@ -7,6 +7,7 @@ import pytest
 
 from yoeo_robot.geometry import (
     angle_between_rad,
+    box_half_extents,
     dominant_plane,
     first_outside_box,
     invert,
@@ -73,3 +74,20 @@ def test_dominant_plane_takes_the_plane_holding_most_points():
     mask = dominant_plane(points, rng, 100, 0.005, 300)
     assert mask.shape == (900,) and np.all(mask[:700]) and not np.any(mask[700:])
     assert dominant_plane(np.zeros((30, 3)), rng, 10, 0.005, 300) is None  # all degenerate
+
+
+def test_box_half_extents_reads_a_face_seen_alone_at_its_median():
+    rng = np.random.default_rng(3)
+    # a drawer's front at z = +0.2 (1 cm of noise), seen alone; its full width and height
+    front = np.column_stack(
+        [rng.uniform(-0.3, 0.3, 500), rng.uniform(-0.1, 0.1, 500), 0.2 + rng.normal(0, 0.01, 500)]
+    )
+    quantile = box_half_extents(front, 0.99)
+    assert quantile[2] > 0.22  # the quantile adds the noise to the face's distance
+    faced = box_half_extents(front, 0.99, one_sided=0.9)
+    assert faced[2] == pytest.approx(0.2, abs=0.002)
+    np.testing.assert_allclose(faced[:2], quantile[:2])  # the other axes keep the quantile
+    # points on both sides of the centre along z (an open drawer's sides): the quantile
+    sides = front.copy()
+    sides[:250, 2] = rng.uniform(-0.2, 0.2, 250)
+    np.testing.assert_allclose(box_half_extents(sides, 0.99, 0.9), box_half_extents(sides, 0.99))

@@ -131,3 +131,23 @@ def dominant_plane(
     counts = (np.abs(scored @ normals.T - offsets) < tolerance_m).sum(axis=0)
     best = int(np.argmax(counts))
     return np.abs(points @ normals[best] - offsets[best]) < tolerance_m
+
+
+def box_half_extents(
+    local: np.ndarray, quantile: float, one_sided: float | None = None, face_axis: int = 2
+) -> np.ndarray:
+    """Half extents (3,) of a box from points (N,3) in its own frame (centre at the origin).
+
+    Per axis, the ``quantile`` of ``|coordinate|``. With ``one_sided``, when at least that
+    fraction of the points lie on one side of the centre along ``face_axis`` (a panel's
+    normal), that axis takes their median ``|coordinate|`` instead: the points show one face
+    across it (a drawer's front, a lid's top), and the face's distance from the centre is
+    the half extent; a high quantile would add the noise and any tilt of the face to it.
+    """
+    half = np.quantile(np.abs(local), quantile, axis=0)
+    if one_sided is None or len(local) == 0:
+        return half
+    positive = float(np.mean(local[:, face_axis] > 0))
+    if max(positive, 1.0 - positive) >= one_sided:
+        half[face_axis] = abs(float(np.median(local[:, face_axis])))
+    return half

@@ -95,6 +95,26 @@ def test_a_line_handle_runs_along_its_bar_unless_the_network_is_close(turn_deg, 
         assert abs(_angle(mounted.R[:, 0], bar) - turn_deg) < 1.0
 
 
+def test_a_mounted_parts_extents_leave_out_the_face_points_it_took_in():
+    rng = np.random.default_rng(4)
+    size = np.array([0.16, 0.02, 0.03])
+    points, npcs = _scene(rng, size, n_part=120)
+    # the clustering took in 12 door points beside the bar, 3-5 cm across it
+    beside = np.column_stack(
+        [rng.uniform(-0.08, 0.08, 12), rng.choice([-1, 1], 12) * rng.uniform(0.03, 0.05, 12)]
+    )
+    leaked = _on_door(np.column_stack([beside, np.zeros(12)]))
+    points = np.concatenate([points[:120], leaked, points[120:]])
+    npcs = np.concatenate([npcs[:120], np.zeros((12, 3)), npcs[120:]])
+    label = np.r_[np.full(132, 1), np.full(len(points) - 132, 4)]
+    turned = DOOR_R @ rotation_about([1, 0, 0], np.deg2rad(20.0))
+    part = replace(_estimate(PartClass.line_fixed_handle, turned, size), point_index=np.arange(132))
+    mounted = mount_on_face(part, points, label, npcs, rng)
+    assert _angle(mounted.R[:, 2], DOOR_R[:, 2]) < 1.0
+    # across the bar: its own 2 cm, not the 6-10 cm the leaked points span
+    assert mounted.extents[1] == pytest.approx(size[1], abs=0.004)
+
+
 def test_no_face_around_the_part_leaves_it_as_it_was():
     rng = np.random.default_rng(2)
     size = np.array([0.035, 0.035, 0.03])

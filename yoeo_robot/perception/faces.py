@@ -60,7 +60,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from yoeo_robot.geometry import dominant_plane
+from yoeo_robot.geometry import box_half_extents, dominant_plane
 from yoeo_robot.parts import CLASS_IDS, PartEstimate
 from yoeo_robot.segmentation.cluster import min_area_rectangle
 
@@ -99,14 +99,20 @@ MAX_BAR_TURN_RAD = np.deg2rad(15.0)
 """A line handle's x stays the network's (made normal to z) unless it is further than this
 from the direction of the handle's bar."""
 MIN_FACE_POINTS = 20
+STANDOFF_M = 0.005
+"""A mounted part's extents are read from its points at least this far off its face [m]."""
+MIN_STANDOFF_POINTS = 5
 MIN_PLANE_INLIERS = 10
 PLANE_HYPOTHESES = 100
 PLANE_SCORE_POINTS = 400
 
 
-def face_normal(points: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
+def face_plane(
+    points: np.ndarray, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray] | None:
     """Unit normal (3,) of the dominant plane of ``points`` (N,3), turned toward the origin
-    (the camera); None when there are too few points or no plane holds enough of them."""
+    (the camera), and the centre (3,) of its inliers; None when there are too few points or
+    no plane holds enough of them."""
     if len(points) < MIN_FACE_POINTS:
         return None
     on_plane = dominant_plane(points, rng, PLANE_HYPOTHESES, PLANE_TOLERANCE_M, PLANE_SCORE_POINTS)
@@ -117,7 +123,13 @@ def face_normal(points: np.ndarray, rng: np.random.Generator) -> np.ndarray | No
         return None
     centre = face.mean(axis=0)
     normal = np.linalg.eigh(np.cov((face - centre).T))[1][:, 0]
-    return -normal if np.dot(normal, -centre) < 0 else normal
+    return (-normal if np.dot(normal, -centre) < 0 else normal), centre
+
+
+def face_normal(points: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
+    """The normal of :func:`face_plane` alone."""
+    plane = face_plane(points, rng)
+    return None if plane is None else plane[0]
 
 
 def _in_plane(v: np.ndarray, z: np.ndarray) -> np.ndarray | None:
@@ -148,9 +160,10 @@ def mount_on_face(
     member[index] = True
     reach = 0.5 * float(np.max(part.extents)) + FACE_REACH_M
     near = np.linalg.norm(points - middle, axis=1) < reach
-    z = face_normal(points[near & ~member & (sem_label != part.class_id)], rng)
-    if z is None:
+    plane = face_plane(points[near & ~member & (sem_label != part.class_id)], rng)
+    if plane is None:
         return part
+    z, on_face = plane
     x = _in_plane(np.asarray(part.R)[:, 0], z)
     along_bar = False
     if int(part.class_id) == CLASS_IDS["line_fixed_handle"]:
@@ -165,7 +178,11 @@ def mount_on_face(
         return part  # the face agrees with the alignment
     R = np.stack([x, np.cross(z, x), z], axis=1)
     t = np.median(own - float(part.scale) * npcs[index] @ R.T, axis=0)
-    half = np.quantile(np.abs((own - t) @ R), extent_quantile, axis=0)
+    # the extents from the points standing off the face: the face's own points that the
+    # clustering took in would widen the box across it
+    off = (own - on_face) @ z > STANDOFF_M
+    kept = own[off] if np.count_nonzero(off) >= MIN_STANDOFF_POINTS else own
+    half = box_half_extents((kept - t) @ R, extent_quantile)
     return replace(part, R=R, t=t, extents=2.0 * half).with_prior_joint()
 
 

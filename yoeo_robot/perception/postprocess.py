@@ -27,6 +27,7 @@ from pydantic import Field, field_validator
 
 from yoeo_robot.config import StrictModel
 from yoeo_robot.errors import InputError
+from yoeo_robot.geometry import box_half_extents
 from yoeo_robot.parts import CLASS_NAMES, PartEstimate
 from yoeo_robot.perception.align import ransac_umeyama
 from yoeo_robot.perception.cluster import Cluster, ClusterParams, cluster_by_class
@@ -122,6 +123,14 @@ class PostprocessConfig(StrictModel):
         gt=0.5,
         le=1.0,
         description="Quantile of |box-frame point| taken as the half extent.",
+    )
+    face_side_fraction: float | None = Field(
+        default=0.9,
+        gt=0.5,
+        le=1.0,
+        description="When this fraction of a panel's (panel_classes) inlier points lie on one "
+        "side of its centre along z, its half extent along z is their median distance (the "
+        "face they show), not the extent_quantile; null: the quantile always.",
     )
     face_classes: list[str] = Field(
         default_factory=lambda: list(FACE_CLASSES),
@@ -292,7 +301,9 @@ def run_postprocess(
             dropped += 1
             continue
         in_box = (points[idx][fit.inlier_mask] - fit.t) @ fit.R
-        half = np.quantile(np.abs(in_box), config.extent_quantile, axis=0)
+        name = CLASS_NAMES[int(cluster.class_id)]
+        one_sided = config.face_side_fraction if name in config.panel_classes else None
+        half = box_half_extents(in_box, config.extent_quantile, one_sided)
         part = PartEstimate(
             class_id=cluster.class_id,
             score=float(np.mean(sem_score[idx]) * fit.inlier_ratio),
@@ -303,7 +314,6 @@ def run_postprocess(
             point_index=idx,
         )
         part = part.with_prior_joint()
-        name = CLASS_NAMES[int(cluster.class_id)]
         rng = np.random.default_rng([config.seed, number])
         if name in config.face_classes:
             part = mount_on_face(part, points, sem_label, npcs, rng, config.extent_quantile)
