@@ -22,7 +22,10 @@ hundreds of points. For each such part (:func:`mount_on_face`):
 - the centre: for the new rotation, the fitted scale and the part's NPCS, the per-axis
   median of ``p - R (scale npcs)`` over the part's points (robust to the NPCS outliers the
   alignment left out); the extents: from the part's points in the new frame, as in the
-  alignment.
+  alignment, leaving out those within :data:`STANDOFF_M` of the face's plane (face points
+  the clustering took in: they widened a line handle's box across its bar; on
+  ``synth_v1/val`` mIoU 48.7 -> 48.8 %, A10 43.0 -> 43.3 %, and on ``synth_closed/val``
+  46.6 -> 47.5 % and 30.9 -> 32.0 %).
 
 The part keeps its pose when the face shows fewer than :data:`MIN_FACE_POINTS` points or
 its plane fewer than :data:`MIN_PLANE_INLIERS` inliers, and when the face's normal lies
