@@ -14,9 +14,9 @@ outermost face is seen, and, unlike ``2 * max |npcs|``, it does not grow with th
 the predicted NPCS (a 2 cm door would otherwise gain about 2.3 NPCS sigmas). A door's,
 drawer's or lid's points often show only its main face, all on one side of the centre
 along z: then the z half extent is their median distance, the face's own
-(``face_side_fraction``; the quantile added the depth noise and the face's tilt, and on
-every second view of ``synth_v1/val`` the hinged lids' median z extent came out 60 % too thick; on the whole split box mIoU 45.7 -> 48.7 %
-with the same A10). The joint axis
+(``face_side_fraction``; the quantile added the depth noise and the face's tilt: on every
+second view of ``synth_v1/val`` the hinged lids' median z extent came out 60 % too thick;
+on the whole split box mIoU 45.7 -> 48.7 % with the same A10). The joint axis
 and origin come from the class prior mapped through the pose
 (:meth:`PartEstimate.with_prior_joint`). For symmetric classes the pose is whichever member
 of the symmetry set the NPCS prediction encodes; the metrics compare modulo the symmetry.
