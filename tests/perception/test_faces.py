@@ -10,6 +10,7 @@ import pytest
 from yoeo_robot.geometry import rotation_about
 from yoeo_robot.parts import PartClass, PartEstimate
 from yoeo_robot.perception.faces import (
+    centre_on_outline,
     face_normal,
     mount_on_face,
     snap_to_outline,
@@ -191,3 +192,32 @@ def test_a_door_turns_onto_its_outline_unless_far_off(turn_deg, snapped):
     # and so does one whose points, seen along its z, span no area
     line = np.column_stack([np.linspace(-0.2, 0.2, 900), np.zeros(900), np.zeros(900)])
     assert snap_to_outline(part, _on_door(line)) is part
+
+
+def test_a_panel_seen_whole_across_an_axis_is_centred_on_its_face_there():
+    rng = np.random.default_rng(6)
+    # a door 45 x 70 cm, seen whole across x but only its lower 40 cm along y
+    face = np.column_stack(
+        [rng.uniform(-0.225, 0.225, 900), rng.uniform(-0.35, 0.05, 900), np.zeros(900)]
+    )
+    points = _on_door(face)
+    # the alignment put the centre 3 cm off along x and 2 cm along y
+    off = DOOR_R @ np.array([0.03, 0.02, 0.0])
+    part = PartEstimate(
+        class_id=int(PartClass.hinge_door),
+        score=0.5,
+        R=DOOR_R,
+        t=DOOR_T + off,
+        scale=0.85,
+        extents=np.array([0.45, 0.7, 0.02]),
+        point_index=np.arange(900),
+    ).with_prior_joint()
+    out = centre_on_outline(part, points)
+    local = DOOR_R.T @ (out.t - DOOR_T)
+    assert abs(local[0]) < 0.005  # x: the face's middle
+    assert local[1] == pytest.approx(0.02)  # y: half the face hidden, left as aligned
+    assert local[2] == pytest.approx(0.0, abs=1e-12)  # never along the normal
+    assert np.array_equal(out.R, part.R) and np.array_equal(out.extents, part.extents)
+    # a span far from the box's extent on both axes (most of the face hidden): unchanged
+    small = replace(part, extents=np.array([0.9, 0.7, 0.02]))
+    assert centre_on_outline(small, points) is small

@@ -43,9 +43,11 @@ the nearest side of the minimum-area rectangle around its points seen along z
 (:func:`~yoeo_robot.segmentation.cluster.min_area_rectangle`; a door, a
 drawer's front and a lid are rectangles, and one of their edges runs along x), when that
 side lies within :data:`MAX_OUTLINE_TURN_RAD` of x and more than :data:`MIN_TURN_RAD` from
-it (:func:`snap_to_outline`). Centre and
-extents stay as aligned (re-reading them in the new frame cost box IoU on the validation
-split).
+it (:func:`snap_to_outline`). Extents stay as aligned (re-reading them in the new frame
+cost box IoU on the validation split), and so does the centre, except across a face seen
+whole: along x and along y of the box, where its points' span (1-99 % quantiles) agrees
+with its extent within :data:`OUTLINE_SPAN_TOLERANCE`, the box moves by the least that
+puts the span inside it (:func:`centre_on_outline`).
 
 Chosen on ``synth_v1/val`` (README, model card), with dense inference: the mounted parts
 took R_e 12.4 -> 9.0 deg and A10 32.7 -> 40.0 % (with their 3 cm clustering radius); the
@@ -55,6 +57,12 @@ hypotheses are scored on :data:`PLANE_SCORE_POINTS` of its points (the same figu
 7.2 deg, A5 30.8 -> 35.6 % and A10 41.6 -> 43.0 %, and on ``synth_closed/val`` R_e 6.7 -> 6.3
 deg, A5 23.5 -> 25.3 % and A10 30.7 -> 30.8 %. 30 deg was better on the first (A10 43.5 %)
 and worse on the second (29.9 %: doors 57.1 -> 52.4 %), 10 deg worse on the first (41.8 %).
+The centring (15 %) then took ``synth_v1/val``'s mIoU 48.8 -> 49.8 %, A5 36.0 -> 36.3 % and
+A10 43.3 -> 43.6 %, and ``synth_closed/val``'s 47.5 -> 47.6 %, 26.5 -> 26.2 % and 32.0 ->
+32.1 %. Moving the centre onto the span's middle in place of the least move gave the same
+mIoU and A10, A5 36.2 % on ``synth_v1/val``, and moved a ground-truth door by 1 cm, its
+points lying unevenly on it; tolerances of 10 / 20 / 30 % gave mIoU 50.3 / 50.3 / 50.4 %
+against 50.4 % for 15 % on every second view of ``synth_v1/val`` (that middle-moving form).
 """
 
 from __future__ import annotations
@@ -75,9 +83,12 @@ __all__ = [
     "MIN_FACE_POINTS",
     "MIN_PLANE_INLIERS",
     "MIN_TURN_RAD",
+    "OUTLINE_SPAN_TOLERANCE",
     "PANEL_CLASSES",
     "PLANE_TOLERANCE_M",
+    "centre_on_outline",
     "face_normal",
+    "face_plane",
     "mount_on_face",
     "snap_to_outline",
     "square_to_face",
@@ -101,6 +112,11 @@ PLANE_TOLERANCE_M = 0.005
 MAX_BAR_TURN_RAD = np.deg2rad(15.0)
 """A line handle's x stays the network's (made normal to z) unless it is further than this
 from the direction of the handle's bar."""
+OUTLINE_SPAN_TOLERANCE = 0.15
+"""A panel's points span its face whole along x (or y) when their span lies within this
+fraction of its extent there."""
+OUTLINE_QUANTILE = 0.01
+"""The span of a panel's points: from this quantile of a coordinate to 1 minus it."""
 MIN_FACE_POINTS = 20
 STANDOFF_M = 0.005
 """A mounted part's extents are read from its points at least this far off its face [m]."""
@@ -229,3 +245,28 @@ def snap_to_outline(part: PartEstimate, points: np.ndarray) -> PartEstimate:
     c, s = np.cos(turn), np.sin(turn)
     about_z = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
     return replace(part, R=R @ about_z).with_prior_joint()
+
+
+def centre_on_outline(part: PartEstimate, points: np.ndarray) -> PartEstimate:
+    """``part`` (a door, drawer or lid) moved along x and along y of its box, on each axis
+    where its points' span agrees with its extent within :data:`OUTLINE_SPAN_TOLERANCE`
+    (the face is seen whole across that axis): by the least move that puts the span inside
+    the box, or onto the span's middle when the span is the longer. A box that already
+    holds its points' span is left as it is (a ground-truth pose stays exact)."""
+    index = np.asarray(part.point_index)
+    if len(index) < MIN_FACE_POINTS:
+        return part
+    R, t = np.asarray(part.R), np.asarray(part.t)
+    local = (points[index] - t) @ R[:, :2]
+    lo = np.quantile(local, OUTLINE_QUANTILE, axis=0)
+    hi = np.quantile(local, 1.0 - OUTLINE_QUANTILE, axis=0)
+    extents = np.asarray(part.extents)[:2]
+    whole = np.abs((hi - lo) - extents) <= OUTLINE_SPAN_TOLERANCE * extents
+    # the least move that puts the span inside the box (none when it already is), or onto
+    # the box's middle when the span is the longer
+    inside = np.maximum(hi - extents / 2.0, 0.0) + np.minimum(lo + extents / 2.0, 0.0)
+    shift = np.where(hi - lo >= extents, (lo + hi) / 2.0, inside)
+    shift = np.where(whole, shift, 0.0)
+    if not np.any(np.abs(shift) > 0.0):
+        return part
+    return replace(part, t=t + R[:, :2] @ shift).with_prior_joint()

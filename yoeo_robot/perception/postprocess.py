@@ -39,6 +39,7 @@ from yoeo_robot.perception.cluster import Cluster, ClusterParams, cluster_by_cla
 from yoeo_robot.perception.faces import (
     FACE_CLASSES,
     PANEL_CLASSES,
+    centre_on_outline,
     mount_on_face,
     snap_to_outline,
     square_to_face,
@@ -324,6 +325,7 @@ def run_postprocess(
             part = mount_on_face(part, points, sem_label, npcs, rng, config.extent_quantile)
         elif name in config.panel_classes:
             part = snap_to_outline(square_to_face(part, points, rng), points)
+            part = centre_on_outline(part, points)
         parts.append(part)
     aligned = time.perf_counter()
     parts.sort(key=lambda p: -p.score)
