@@ -258,8 +258,7 @@ def centre_on_outline(part: PartEstimate, points: np.ndarray) -> PartEstimate:
         return part
     R, t = np.asarray(part.R), np.asarray(part.t)
     local = (points[index] - t) @ R[:, :2]
-    lo = np.quantile(local, OUTLINE_QUANTILE, axis=0)
-    hi = np.quantile(local, 1.0 - OUTLINE_QUANTILE, axis=0)
+    lo, hi = np.quantile(local, [OUTLINE_QUANTILE, 1.0 - OUTLINE_QUANTILE], axis=0)
     extents = np.asarray(part.extents)[:2]
     whole = np.abs((hi - lo) - extents) <= OUTLINE_SPAN_TOLERANCE * extents
     # the least move that puts the span inside the box (none when it already is), or onto
