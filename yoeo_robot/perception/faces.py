@@ -1,5 +1,5 @@
-"""Part axes from the faces their points show: a plane through many points is good to a
-degree, the network's rotation to several.
+"""Part axes (and where a face shows them, centres and extents) from the faces their points
+show: a plane through many points is good to a degree, the network's rotation to several.
 
 Two steps, after the RANSAC-Umeyama alignment (:mod:`yoeo_robot.perception.postprocess`):
 

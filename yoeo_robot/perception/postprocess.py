@@ -140,14 +140,15 @@ class PostprocessConfig(StrictModel):
     )
     face_classes: list[str] = Field(
         default_factory=lambda: list(FACE_CLASSES),
-        description="Classes whose z axis is re-read from the face they stand on "
-        "(yoeo_robot.perception.faces); [] keeps the alignment's rotation.",
+        description="Classes whose z axis, centre and extents are re-read from the face they "
+        "stand on (yoeo_robot.perception.faces); [] keeps the alignment's pose.",
     )
     panel_classes: list[str] = Field(
         default_factory=lambda: list(PANEL_CLASSES),
         description="Classes whose z axis is turned onto the normal of their own main face, "
-        "and their x onto its outline (yoeo_robot.perception.faces); [] keeps the "
-        "alignment's rotation.",
+        "their x onto its outline and their centre onto its span where it is seen whole, "
+        "and whose z extent follows face_side_fraction (yoeo_robot.perception.faces); [] "
+        "keeps the alignment's pose and extents.",
     )
     seed: int = Field(default=0, description="Seed of the RANSAC sampling (deterministic).")
 
