@@ -321,6 +321,65 @@ def test_load_estimator_errors(tmp_path):
         load_estimator(tmp_path / "sem.pt", device="tpu")
 
 
+def _one_head_checkpoints(tmp_path, nets):
+    """One checkpoint per head, each saying it trained that head alone."""
+    return [
+        save_checkpoint(
+            tmp_path / f"{head}.pt", make_checkpoint(net, heads=(head,), num_points=1024)
+        )
+        for head, net in nets.items()
+    ]
+
+
+def test_separate_head_networks_reproduce_the_joint_one(trained, scenes, tmp_path):
+    """The same weights as three one-head networks give the joint network's output."""
+    paths = _one_head_checkpoints(tmp_path, dict.fromkeys(("semantic", "offset", "npcs"), trained))
+    separate = load_estimator(",".join(str(p) for p in paths), num_points=1024)
+    assert separate.checkpoint_info["networks"]["offset"] == str(paths[1])
+    assert separate.parameters == 3 * Estimator(trained, num_points=1024).parameters
+    joint = Estimator(trained, device="cpu", num_points=1024).predict(
+        scenes[0].points[scenes[0].object_mask]
+    )
+    pred = separate.predict(scenes[0].points[scenes[0].object_mask])
+    np.testing.assert_array_equal(pred.sem_label, joint.sem_label)
+    np.testing.assert_allclose(pred.offsets, joint.offsets, atol=1e-5)
+    np.testing.assert_allclose(pred.npcs, joint.npcs, atol=1e-5)
+    assert [p.class_name for p in pred.parts] == [p.class_name for p in joint.parts]
+
+
+def test_separate_head_networks_take_each_head_from_its_own(trained, scenes, tmp_path):
+    torch.manual_seed(1)
+    other = YoeoNet(TINY)
+    points = scenes[0].points[scenes[0].object_mask]
+    paths = _one_head_checkpoints(tmp_path, {"semantic": trained, "offset": other, "npcs": other})
+    pred = load_estimator(paths, num_points=1024).predict(points)
+    from_trained = Estimator(trained, num_points=1024).predict(points)
+    from_other = Estimator(other, num_points=1024).predict(points)
+    np.testing.assert_array_equal(pred.sem_label, from_trained.sem_label)
+    np.testing.assert_allclose(pred.offsets, from_other.offsets, atol=1e-5)
+    assert not np.allclose(pred.offsets, from_trained.offsets, atol=1e-3)
+    # NPCS come from the other network, gathered by the trained one's classes
+    part = pred.sem_label > 0
+    assert part.any()
+    assert not np.allclose(pred.npcs[part], from_trained.npcs[part], atol=1e-3)
+
+
+def test_separate_head_networks_errors(trained, tmp_path):
+    sem, off, npcs = _one_head_checkpoints(
+        tmp_path, dict.fromkeys(("semantic", "offset", "npcs"), trained)
+    )
+    with pytest.raises(InputError, match="semantic head is in two checkpoints"):
+        load_estimator([sem, sem, off, npcs])
+    with pytest.raises(InputError, match="without the npcs head"):
+        load_estimator(f"{sem},{off}")
+    wide = ModelConfig(d_out=(16, 32, 64, 128), head_hidden=32, npcs_hidden=32, npcs_bins=50)
+    odd = save_checkpoint(
+        tmp_path / "odd.pt", make_checkpoint(YoeoNet(wide), heads=("npcs",), num_points=1024)
+    )
+    with pytest.raises(InputError, match="npcs network's npcs_bins 50 differs"):
+        load_estimator([sem, off, odd])
+
+
 def test_perceive_command(trained, scenes, tmp_path):
     model_path = save_checkpoint(
         tmp_path / "m.pt",

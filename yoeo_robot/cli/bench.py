@@ -54,7 +54,11 @@ def bench(
         int | None, typer.Option(help="torch intra-op threads (default: torch's choice).")
     ] = None,
     model: Annotated[
-        str | None, typer.Option(help="Checkpoint (default: the shipped model).")
+        str | None,
+        typer.Option(
+            help="Checkpoint (default: the shipped model), or one-head checkpoints joined "
+            "by commas, one per head."
+        ),
     ] = None,
     driver: Annotated[
         str | None,

@@ -67,8 +67,13 @@ def eval_command(
         ),
     ],
     model: Annotated[
-        Path | None,
-        typer.Option("--model", help="Checkpoint to load (default: the packaged model)."),
+        str | None,
+        typer.Option(
+            "--model",
+            help="Checkpoint to load (default: the packaged model), or one-head "
+            "checkpoints joined by commas, one per head (train --heads semantic / offset "
+            "/ npcs: the ablation's individual training).",
+        ),
     ] = None,
     limit: Annotated[
         int | None, typer.Option("--limit", min=1, help="Evaluate only the first N files.")

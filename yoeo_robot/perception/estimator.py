@@ -70,6 +70,8 @@ __all__ = [
     "Prediction",
     "check_points",
     "load_estimator",
+    "load_network",
+    "model_paths",
     "resolve_device",
     "resolve_precision",
 ]
@@ -485,8 +487,63 @@ def _plausible(part: PartEstimate, lo: np.ndarray, hi: np.ndarray, diameter: flo
     return bool(np.all(part.t >= lo - margin) and np.all(part.t <= hi + margin))
 
 
+def model_paths(path: str | Path | list | tuple | None) -> list[Path] | None:
+    """``path`` as a list of checkpoint paths: one, or several joined by commas."""
+    if path is None:
+        return None
+    items = path if isinstance(path, (list, tuple)) else str(path).split(",")
+    paths = [Path(str(item).strip()) for item in items if str(item).strip()]
+    if not paths:
+        raise InputError("no checkpoint named", key="--model")
+    return paths
+
+
+def load_network(paths: list[Path]) -> tuple[Any, dict[str, Any]]:
+    """The network of one checkpoint trained with every head, or of several that each
+    trained some of them (each head from exactly one: the ablation's individual training,
+    :class:`~yoeo_robot.perception.model.SeparateHeadNets`), with its checkpoint info.
+    Raises :class:`InputError` when a file is bad or a head is missing or given twice."""
+    from yoeo_robot.perception.checkpoint import build_model, load_checkpoint
+    from yoeo_robot.perception.model import HEADS, SeparateHeadNets
+
+    ckpts = [load_checkpoint(p) for p in paths]
+    owner: dict[str, Path] = {}
+    for p, ckpt in zip(paths, ckpts, strict=True):
+        for head in ckpt["heads"]:
+            if head in owner:
+                raise InputError(
+                    f"the {head} head is in two checkpoints ({owner[head]} and {p}); "
+                    "give each head once",
+                    path=p,
+                    key="heads",
+                )
+            owner[head] = p
+    missing = [h for h in HEADS if h not in owner]
+    if missing:
+        trained = ", ".join(sorted(owner, key=HEADS.index))
+        raise InputError(
+            f"the model was trained without the {', '.join(missing)} head(s) "
+            f"(trained: {trained}); the estimator needs all of {', '.join(HEADS)}",
+            path=paths[0],
+            key="heads",
+        )
+    if len(paths) == 1:
+        return build_model(ckpts[0], paths[0]), ckpts[0]
+    models = [build_model(c, p) for p, c in zip(paths, ckpts, strict=True)]
+    by_path = dict(zip(paths, models, strict=True))
+    try:
+        model = SeparateHeadNets({h: by_path[owner[h]] for h in HEADS})
+    except ValueError as exc:
+        raise InputError(str(exc), path=owner["offset"], key="model_config") from None
+    first = ckpts[paths.index(owner["semantic"])]
+    info = {k: v for k, v in first.items() if k not in ("state_dict", "optimizer")}
+    info["heads"] = list(HEADS)
+    info["networks"] = {h: str(owner[h]) for h in HEADS}
+    return model, info
+
+
 def load_estimator(
-    path: str | Path | None = None,
+    path: str | Path | list | tuple | None = None,
     device: str = "cpu",
     num_points: int | None = None,
     postprocess: Any = None,
@@ -495,47 +552,36 @@ def load_estimator(
     dense: bool = False,
     max_points: int | None = None,
 ) -> Estimator:
-    """An :class:`Estimator` from a checkpoint (``None`` = the shipped ``yoeo_synth.pt``).
+    """An :class:`Estimator` from a checkpoint (``None`` = the shipped ``yoeo_synth.pt``),
+    or from one-head checkpoints, one per head, given as a list or joined by commas
+    (the individually trained networks of the ablation).
 
     ``num_points`` overrides the network's point count (default: the training count);
     ``precision`` is ``auto``, ``fp32`` or ``bf16``; ``compile`` compiles the network;
     ``dense`` runs every point (up to ``max_points``) through the network (see the module
     docstring).
-    Raises :class:`InputError` when the file is missing, unreadable, or lacks a head.
+    Raises :class:`InputError` when a file is missing, unreadable, or a head is missing.
     """
-    from yoeo_robot.perception.checkpoint import build_model, load_checkpoint
-    from yoeo_robot.perception.model import HEADS
-
-    if path is None:
-        path = SHIPPED_MODEL
-        if not path.is_file():
+    paths = model_paths(path)
+    if paths is None:
+        if not SHIPPED_MODEL.is_file():
             raise InputError(
                 "the shipped model is not installed",
-                path=path,
+                path=SHIPPED_MODEL,
                 hint="train one with `yoeo-robot train --data DIR --out model.pt` and pass "
                 "its path (--model)",
             )
-    path = Path(path)
+        paths = [SHIPPED_MODEL]
     dev = resolve_device(device)
     precision = resolve_precision(precision, dev)  # a bad name is reported before the read
-    ckpt = load_checkpoint(path)
-    missing = [h for h in HEADS if h not in ckpt["heads"]]
-    if missing:
-        raise InputError(
-            f"the model was trained without the {', '.join(missing)} head(s) "
-            f"(trained: {', '.join(ckpt['heads'])}); the estimator needs all of "
-            f"{', '.join(HEADS)}",
-            path=path,
-            key="heads",
-        )
-    model = build_model(ckpt, path)
+    model, ckpt = load_network(paths)
     return Estimator(
         model,
         ckpt,
         device=dev,
         num_points=num_points,
         postprocess=postprocess,
-        path=path,
+        path=paths[0] if len(paths) == 1 else None,
         precision=precision,
         compile=compile,
         dense=dense,

@@ -36,6 +36,7 @@ from yoeo_robot.perception.neighbors import DEFAULT_K, DEFAULT_RATIOS, Pyramid
 __all__ = [
     "HEADS",
     "ModelConfig",
+    "SeparateHeadNets",
     "YoeoNet",
     "count_parameters",
     "decode_npcs",
@@ -309,7 +310,70 @@ class NetOutput:
     extras: dict[str, torch.Tensor] = field(default_factory=dict)
 
 
-class YoeoNet(nn.Module):
+class _HeadsForward(nn.Module):
+    """The forward pass shared by :class:`YoeoNet` and :class:`SeparateHeadNets`: the
+    subclass gives ``config``, ``dense`` (trunk features, semantic logits, offsets) and
+    ``_npcs_output`` (the NPCS of the selected points from trunk features)."""
+
+    config: ModelConfig
+
+    def forward(
+        self,
+        features: torch.Tensor,
+        xyz: tuple[torch.Tensor, ...],
+        neighbors: tuple[torch.Tensor, ...],
+        pool: tuple[torch.Tensor, ...],
+        up: tuple[torch.Tensor, ...],
+        npcs_class: torch.Tensor | None = None,
+        class_bias: torch.Tensor | None = None,
+    ) -> NetOutput:
+        """Run the network on a batch.
+
+        ``features`` (B,N,d_in): normalised xyz (+ colours); the pyramid tensors as in
+        :mod:`yoeo_robot.perception.neighbors`, built on the normalised xyz.
+        ``npcs_class`` (B,N) long: the class (1..9) each point's NPCS is gathered by, 0 to
+        skip the point; ``None`` gathers by the predicted class.
+        ``class_bias`` (num_classes,): log-odds added to the semantic logits (returned
+        with them) before the predicted class is taken: a prior on which classes the
+        object holds (inference only).
+        """
+        trunk, sem_logits, offsets = self.dense(features, xyz, neighbors, pool, up)
+        if class_bias is not None:
+            sem_logits = sem_logits + class_bias.to(sem_logits.dtype)
+        if npcs_class is None:
+            npcs_class = sem_logits.argmax(dim=-1)
+        flat_cls = npcs_class.reshape(-1)
+        index = torch.nonzero(flat_cls > 0).squeeze(1)
+        cls = flat_cls[index]
+        picked = trunk.reshape(-1, trunk.shape[-1]).index_select(0, index)
+        if picked.device.type == "cpu" and torch.is_autocast_enabled("cpu"):
+            # the NPCS rows vary in number from cloud to cloud (the per-class layers run on
+            # varying shapes) and their 100-bin logits are decoded by arg-max: this part is
+            # kept float32 on the CPU rather than cast per cloud (not timed on its own)
+            with torch.autocast("cpu", enabled=False):
+                return self._npcs_output(sem_logits, offsets, picked.float(), index, cls)
+        return self._npcs_output(sem_logits, offsets, picked, index, cls)
+
+    def pyramid_forward(
+        self,
+        features: torch.Tensor,
+        pyramid: Pyramid,
+        npcs_class: torch.Tensor | None = None,
+        class_bias: torch.Tensor | None = None,
+    ) -> NetOutput:
+        """:meth:`forward` with the indices taken from a :class:`Pyramid`."""
+        return self(
+            features,
+            pyramid.xyz,
+            pyramid.neighbors,
+            pyramid.pool,
+            pyramid.up,
+            npcs_class,
+            class_bias,
+        )
+
+
+class YoeoNet(_HeadsForward):
     """RandLA-Net backbone + semantic, offset and per-class NPCS heads."""
 
     def __init__(self, config: ModelConfig | None = None) -> None:
@@ -390,43 +454,6 @@ class YoeoNet(nn.Module):
         trunk = self.backbone(features, xyz, neighbors, pool, up)
         return trunk, self.semantic_head(trunk), self.offset_head(trunk)
 
-    def forward(
-        self,
-        features: torch.Tensor,
-        xyz: tuple[torch.Tensor, ...],
-        neighbors: tuple[torch.Tensor, ...],
-        pool: tuple[torch.Tensor, ...],
-        up: tuple[torch.Tensor, ...],
-        npcs_class: torch.Tensor | None = None,
-        class_bias: torch.Tensor | None = None,
-    ) -> NetOutput:
-        """Run the network on a batch.
-
-        ``features`` (B,N,d_in): normalised xyz (+ colours); the pyramid tensors as in
-        :mod:`yoeo_robot.perception.neighbors`, built on the normalised xyz.
-        ``npcs_class`` (B,N) long: the class (1..9) each point's NPCS is gathered by, 0 to
-        skip the point; ``None`` gathers by the predicted class.
-        ``class_bias`` (num_classes,): log-odds added to the semantic logits (returned
-        with them) before the predicted class is taken: a prior on which classes the
-        object holds (inference only).
-        """
-        trunk, sem_logits, offsets = self.dense(features, xyz, neighbors, pool, up)
-        if class_bias is not None:
-            sem_logits = sem_logits + class_bias.to(sem_logits.dtype)
-        if npcs_class is None:
-            npcs_class = sem_logits.argmax(dim=-1)
-        flat_cls = npcs_class.reshape(-1)
-        index = torch.nonzero(flat_cls > 0).squeeze(1)
-        cls = flat_cls[index]
-        picked = trunk.reshape(-1, trunk.shape[-1]).index_select(0, index)
-        if picked.device.type == "cpu" and torch.is_autocast_enabled("cpu"):
-            # the NPCS rows vary in number from cloud to cloud (the per-class layers run on
-            # varying shapes) and their 100-bin logits are decoded by arg-max: this part is
-            # kept float32 on the CPU rather than cast per cloud (not timed on its own)
-            with torch.autocast("cpu", enabled=False):
-                return self._npcs_output(sem_logits, offsets, picked.float(), index, cls)
-        return self._npcs_output(sem_logits, offsets, picked, index, cls)
-
     def _npcs_output(
         self,
         sem_logits: torch.Tensor,
@@ -454,23 +481,61 @@ class YoeoNet(nn.Module):
             npcs_class=cls,
         )
 
-    def pyramid_forward(
+
+class SeparateHeadNets(_HeadsForward):
+    """Three networks used as one, each for the head it was trained for: the individual
+    training of the paper's ablation (``train --heads semantic`` / ``offset`` / ``npcs``).
+
+    Each runs its own backbone on the same input and pyramid: the semantic network gives
+    the classes (which also pick each point's NPCS layer), the offset network the offsets,
+    the NPCS network the NPCS. Three backbones: about three times the joint network's
+    time and parameters.
+    """
+
+    def __init__(self, nets: dict[str, YoeoNet]) -> None:
+        super().__init__()
+        missing = [h for h in HEADS if h not in nets]
+        if missing:
+            raise ValueError(f"no network for the {', '.join(missing)} head(s)")
+        self.nets = nn.ModuleDict({h: nets[h] for h in HEADS})
+        self.config = nets["semantic"].config
+        for head in HEADS[1:]:
+            other = nets[head].config
+            for key in ("d_in", "num_classes", "npcs_bins", "k", "ratios"):
+                if getattr(other, key) != getattr(self.config, key):
+                    raise ValueError(
+                        f"the {head} network's {key} {getattr(other, key)!r} differs from "
+                        f"the semantic network's {getattr(self.config, key)!r}"
+                    )
+
+    def dense(
         self,
         features: torch.Tensor,
-        pyramid: Pyramid,
-        npcs_class: torch.Tensor | None = None,
-        class_bias: torch.Tensor | None = None,
-    ) -> NetOutput:
-        """:meth:`forward` with the indices taken from a :class:`Pyramid`."""
-        return self(
-            features,
-            pyramid.xyz,
-            pyramid.neighbors,
-            pyramid.pool,
-            pyramid.up,
-            npcs_class,
-            class_bias,
+        xyz: tuple[torch.Tensor, ...],
+        neighbors: tuple[torch.Tensor, ...],
+        pool: tuple[torch.Tensor, ...],
+        up: tuple[torch.Tensor, ...],
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The NPCS network's trunk features, the semantic logits and the offsets."""
+        nets = self.nets
+        sem_logits = nets["semantic"].semantic_head(
+            nets["semantic"].backbone(features, xyz, neighbors, pool, up)
         )
+        offsets = nets["offset"].offset_head(
+            nets["offset"].backbone(features, xyz, neighbors, pool, up)
+        )
+        trunk = nets["npcs"].backbone(features, xyz, neighbors, pool, up)
+        return trunk, sem_logits, offsets
+
+    def _npcs_output(
+        self,
+        sem_logits: torch.Tensor,
+        offsets: torch.Tensor,
+        picked: torch.Tensor,
+        index: torch.Tensor,
+        cls: torch.Tensor,
+    ) -> NetOutput:
+        return self.nets["npcs"]._npcs_output(sem_logits, offsets, picked, index, cls)
 
 
 @torch.no_grad()
