@@ -116,6 +116,40 @@ def test_a_mounted_parts_extents_leave_out_the_face_points_it_took_in():
     assert mounted.extents[1] == pytest.approx(size[1], abs=0.004)
 
 
+def test_a_mounted_parts_box_stands_on_its_face():
+    """Aligned as the face says (the rotation stays), but its centre 1 cm off the face and
+    its front blurred by 3 mm of depth noise: the box reaches from the face's plane to the
+    front."""
+    rng = np.random.default_rng(5)
+    size = np.array([0.035, 0.035, 0.03])
+    points, npcs = _scene(rng, size)
+    points[:60] += np.outer(rng.normal(0.0, 0.003, 60), DOOR_R[:, 2])
+    label = np.r_[np.full(60, int(PartClass.hinge_knob)), np.full(len(points) - 60, 4)]
+    part = _estimate(PartClass.hinge_knob, DOOR_R, size)
+    mounted = mount_on_face(part, points, label, npcs, rng)
+    np.testing.assert_allclose(mounted.R, DOOR_R)
+    height = (mounted.t - DOOR_T) @ DOOR_R[:, 2]  # of its centre above the door's plane
+    assert height - mounted.extents[2] / 2 == pytest.approx(0.0, abs=0.002)  # its back
+    assert mounted.extents[2] == pytest.approx(size[2], abs=0.005)  # 1.3 sigma of noise
+    assert abs(height - size[2] / 2) < 0.003
+    assert np.linalg.norm(part.t - mounted.t) > 0.005
+
+
+def test_a_line_handles_box_holds_the_span_of_its_bar():
+    rng = np.random.default_rng(6)
+    size = np.array([0.16, 0.02, 0.03])
+    points, npcs = _scene(rng, size, n_part=120)
+    label = np.r_[np.full(120, 1), np.full(len(points) - 120, 4)]
+    part = _estimate(PartClass.line_fixed_handle, DOOR_R, size, n_part=120)
+    part = replace(part, t=part.t + 0.03 * DOOR_R[:, 0])  # 3 cm along the bar
+    mounted = mount_on_face(part, points, label, npcs, rng)
+    true_t = _on_door(np.array([0.0, 0.0, size[2] / 2]))
+    along = (mounted.t - true_t) @ DOOR_R[:, 0]
+    across = (mounted.t - true_t) @ DOOR_R[:, 1]
+    assert abs(along) < 0.004 and abs(across) < 0.003
+    np.testing.assert_allclose(mounted.extents, size, atol=0.005)
+
+
 def test_no_face_around_the_part_leaves_it_as_it_was():
     rng = np.random.default_rng(2)
     size = np.array([0.035, 0.035, 0.03])

@@ -125,7 +125,9 @@ def test_perfect_outputs_give_exact_parts(rng):
     _, summary = _errors(scene, result.parts)
     o = summary["overall"]
     assert o["n_matched"] == 4
-    assert o["R_e_deg"] < 0.01 and o["T_e_m"] < 1e-5
+    # a handle's box holds the 1-99 % span of its points along its bar and across it: its
+    # points (front and two of its sides) put that span's middle a millimetre off
+    assert o["R_e_deg"] < 0.01 and o["T_e_m"] < 0.002
     assert o["S_e_m"] < 0.003  # extents from the 0.99 quantile of |npcs|
     assert o["a5"] == 100.0 and o["axis_err_deg"] < 0.01
     for part in result.parts:

@@ -21,16 +21,24 @@ hundreds of points. For each such part (:func:`mount_on_face`):
   :data:`MAX_BAR_TURN_RAD` from it: then x runs along the bar; y = z x x;
 - the centre: for the new rotation, the fitted scale and the part's NPCS, the per-axis
   median of ``p - R (scale npcs)`` over the part's points (robust to the NPCS outliers the
-  alignment left out); the extents: from the part's points in the new frame, as in the
-  alignment, leaving out those within :data:`STANDOFF_M` of the face's plane (face points
-  the clustering took in: they widened a line handle's box across its bar; on
-  ``synth_v1/val`` mIoU 48.7 -> 48.8 %, A10 43.0 -> 43.3 %, and on ``synth_closed/val``
-  46.6 -> 47.5 % and 30.9 -> 32.0 %).
+  alignment left out). When the face's normal lies within :data:`MIN_TURN_RAD` of the
+  aligned z (and a line handle's x stays), the alignment is as good as the plane, and its
+  rotation and centre stay;
+- the extents: from the part's points, as in the alignment, leaving out those within
+  :data:`STANDOFF_M` of the face's plane (face points the clustering took in: they widened
+  a line handle's box across its bar; on ``synth_v1/val`` mIoU 48.7 -> 48.8 %, A10 43.0 ->
+  43.3 %, and on ``synth_closed/val`` 46.6 -> 47.5 % and 30.9 -> 32.0 %);
+- the box stands on the face: along z it reaches from the face's plane (its back, where the
+  part is mounted) to the :data:`FRONT_QUANTILE` of its points' height, and its centre
+  moves to the middle of the two. A line handle's bar is seen whole along and across, so
+  along x and y its box is the span of its points (1-99 % quantiles, as for the panels'
+  outline) and its centre that span's middle. The symmetric quantile about the aligned
+  centre had added the centre's error twice and the front's depth noise; the box mIoU of
+  line handles on ``synth_v1/val`` 35.9 -> 52.5 %, of knobs 35.0 -> 41.0 % (README, model
+  card).
 
 The part keeps its pose when the face shows fewer than :data:`MIN_FACE_POINTS` points or
-its plane fewer than :data:`MIN_PLANE_INLIERS` inliers, and when the face's normal lies
-within :data:`MIN_TURN_RAD` of the aligned z (and a line handle's x stays): then the
-alignment is as good as the plane.
+its plane fewer than :data:`MIN_PLANE_INLIERS` inliers.
 
 **Panels** (:data:`PANEL_CLASSES`: doors, drawers, hinged lids): z is the normal of the
 part's own main face (a door's outer face, a drawer's front, a lid's top). The dominant
@@ -78,6 +86,7 @@ from yoeo_robot.segmentation.cluster import min_area_rectangle
 __all__ = [
     "FACE_CLASSES",
     "FACE_REACH_M",
+    "FRONT_QUANTILE",
     "MAX_OUTLINE_TURN_RAD",
     "MAX_PANEL_TURN_RAD",
     "MIN_FACE_POINTS",
@@ -121,6 +130,9 @@ MIN_FACE_POINTS = 20
 STANDOFF_M = 0.005
 """A mounted part's extents are read from its points at least this far off its face [m]."""
 MIN_STANDOFF_POINTS = 5
+FRONT_QUANTILE = 0.9
+"""A mounted part's box reaches from its face's plane to this quantile of its points' height
+off the face (the 0.99 quantile of the other axes added the depth noise of its front)."""
 MIN_PLANE_INLIERS = 10
 PLANE_HYPOTHESES = 100
 PLANE_SCORE_POINTS = 400
@@ -193,16 +205,29 @@ def mount_on_face(
             x, along_bar = bar, True
     if x is None:
         return part
-    if not along_bar and np.dot(z, np.asarray(part.R)[:, 2]) > np.cos(MIN_TURN_RAD):
-        return part  # the face agrees with the alignment
-    R = np.stack([x, np.cross(z, x), z], axis=1)
-    t = np.median(own - float(part.scale) * npcs[index] @ R.T, axis=0)
+    aligned = not along_bar and np.dot(z, np.asarray(part.R)[:, 2]) > np.cos(MIN_TURN_RAD)
+    if aligned:  # the face agrees with the alignment: its rotation and centre stay
+        R, t = np.asarray(part.R), np.asarray(part.t)
+    else:
+        R = np.stack([x, np.cross(z, x), z], axis=1)
+        t = np.median(own - float(part.scale) * npcs[index] @ R.T, axis=0)
     # the extents from the points standing off the face: the face's own points that the
     # clustering took in would widen the box across it
     off = (own - on_face) @ z > STANDOFF_M
     kept = own[off] if np.count_nonzero(off) >= MIN_STANDOFF_POINTS else own
-    half = box_half_extents((kept - t) @ R, extent_quantile)
-    return replace(part, R=R, t=t, extents=2.0 * half).with_prior_joint()
+    local = (kept - t) @ R
+    half = box_half_extents(local, extent_quantile)
+    shift = np.zeros(3)
+    if int(part.class_id) == CLASS_IDS["line_fixed_handle"]:
+        # a bar is seen whole along and across: its box holds the span of its points
+        lo, hi = np.quantile(local[:, :2], [OUTLINE_QUANTILE, 1.0 - OUTLINE_QUANTILE], axis=0)
+        shift[:2], half[:2] = (lo + hi) / 2.0, (hi - lo) / 2.0
+    # the box stands on the face: its back on the face's plane, its front at the points'
+    back = float((on_face - t) @ R[:, 2])
+    front = float(np.quantile(local[:, 2], FRONT_QUANTILE))
+    if front > back:
+        shift[2], half[2] = (front + back) / 2.0, (front - back) / 2.0
+    return replace(part, R=R, t=t + R @ shift, extents=2.0 * half).with_prior_joint()
 
 
 def square_to_face(
