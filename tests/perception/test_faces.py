@@ -135,6 +135,21 @@ def test_a_mounted_parts_box_stands_on_its_face():
     assert np.linalg.norm(part.t - mounted.t) > 0.005
 
 
+def test_a_plane_far_behind_the_part_is_not_its_back():
+    """A wall 7 cm behind a handle (the body behind a recessed panel) gives its axis, not
+    its box: the box keeps its depth from the handle's own points."""
+    rng = np.random.default_rng(7)
+    size = np.array([0.16, 0.02, 0.03])
+    points, npcs = _scene(rng, size, n_part=120)
+    points[120:] -= 0.07 * DOOR_R[:, 2]  # the face's points 7 cm further back
+    label = np.r_[np.full(120, 1), np.full(len(points) - 120, 4)]
+    part = _estimate(PartClass.line_fixed_handle, DOOR_R, size, n_part=120)
+    mounted = mount_on_face(part, points, label, npcs, rng)
+    height = (mounted.t - DOOR_T) @ DOOR_R[:, 2]  # of its centre above the true face
+    assert height - mounted.extents[2] / 2 > -0.05  # its back short of the wall at -7 cm
+    assert abs(height - size[2] / 2) < 0.015  # the aligned centre's error (14 mm here) at most
+
+
 def test_a_line_handles_box_holds_the_span_of_its_bar():
     rng = np.random.default_rng(6)
     size = np.array([0.16, 0.02, 0.03])

@@ -30,12 +30,15 @@ hundreds of points. For each such part (:func:`mount_on_face`):
   43.3 %, and on ``synth_closed/val`` 46.6 -> 47.5 % and 30.9 -> 32.0 %);
 - the box stands on the face: along z it reaches from the face's plane (its back, where the
   part is mounted) to the :data:`FRONT_QUANTILE` of its points' height, and its centre
-  moves to the middle of the two. A line handle's bar is seen whole along and across, so
-  along x and y its box is the span of its points (1-99 % quantiles, as for the panels'
-  outline) and its centre that span's middle. The symmetric quantile about the aligned
-  centre had added the centre's error twice and the front's depth noise; the box mIoU of
-  line handles on ``synth_v1/val`` 35.9 -> 52.5 %, of knobs 35.0 -> 41.0 % (README, model
-  card).
+  moves to the middle of the two, unless the plane lies more than :data:`MAX_BACK_GAP_M`
+  behind the box its points span about the centre (a parallel plane further back: a
+  drawer's handle stretched 10 cm deep to one, and the run grasped another drawer; 1 / 2 /
+  3 cm gave mIoU 51.7 / 52.4 / 52.55 % on ``synth_v1/val``, 52.55 % without the bound). A
+  line handle's bar is seen whole along and across, so along x and y its box is the span
+  of its points (1-99 % quantiles, as for the panels' outline) and its centre that span's
+  middle. The symmetric quantile about the aligned centre had added the centre's error
+  twice and the front's depth noise; the box mIoU of line handles on ``synth_v1/val``
+  35.9 -> 52.5 %, of knobs 35.0 -> 39.7 % (README, model card).
 
 The part keeps its pose when the face shows fewer than :data:`MIN_FACE_POINTS` points or
 its plane fewer than :data:`MIN_PLANE_INLIERS` inliers.
@@ -87,6 +90,7 @@ __all__ = [
     "FACE_CLASSES",
     "FACE_REACH_M",
     "FRONT_QUANTILE",
+    "MAX_BACK_GAP_M",
     "MAX_OUTLINE_TURN_RAD",
     "MAX_PANEL_TURN_RAD",
     "MIN_FACE_POINTS",
@@ -130,6 +134,9 @@ MIN_FACE_POINTS = 20
 STANDOFF_M = 0.005
 """A mounted part's extents are read from its points at least this far off its face [m]."""
 MIN_STANDOFF_POINTS = 5
+MAX_BACK_GAP_M = 0.03
+"""The face's plane is a mounted part's back only when it lies at most this far behind the
+back of the box its points span about the centre [m]."""
 FRONT_QUANTILE = 0.9
 """A mounted part's box reaches from its face's plane to this quantile of its points' height
 off the face (the 0.99 quantile of the other axes added the depth noise of its front)."""
@@ -225,7 +232,9 @@ def mount_on_face(
     # the box stands on the face: its back on the face's plane, its front at the points'
     back = float((on_face - t) @ R[:, 2])
     front = float(np.quantile(local[:, 2], FRONT_QUANTILE))
-    if front > back:
+    # a plane further behind than the points reach (a recessed panel's frame, the body
+    # behind it) gives the axis, not the box's back
+    if front > back >= -half[2] - MAX_BACK_GAP_M:
         shift[2], half[2] = (front + back) / 2.0, (front - back) / 2.0
     return replace(part, R=R, t=t + R @ shift, extents=2.0 * half).with_prior_joint()
 
