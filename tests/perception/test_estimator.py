@@ -376,8 +376,9 @@ def test_separate_head_networks_errors(trained, tmp_path):
     odd = save_checkpoint(
         tmp_path / "odd.pt", make_checkpoint(YoeoNet(wide), heads=("npcs",), num_points=1024)
     )
-    with pytest.raises(InputError, match="npcs network's npcs_bins 50 differs"):
+    with pytest.raises(InputError, match="npcs network's npcs_bins 50 differs") as caught:
         load_estimator([sem, off, odd])
+    assert caught.value.path == odd  # the file whose network does not fit
 
 
 def test_perceive_command(trained, scenes, tmp_path):

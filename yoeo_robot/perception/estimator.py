@@ -504,7 +504,7 @@ def load_network(paths: list[Path]) -> tuple[Any, dict[str, Any]]:
     :class:`~yoeo_robot.perception.model.SeparateHeadNets`), with its checkpoint info.
     Raises :class:`InputError` when a file is bad or a head is missing or given twice."""
     from yoeo_robot.perception.checkpoint import build_model, load_checkpoint
-    from yoeo_robot.perception.model import HEADS, SeparateHeadNets
+    from yoeo_robot.perception.model import HEADS, NetworkMismatch, SeparateHeadNets
 
     ckpts = [load_checkpoint(p) for p in paths]
     owner: dict[str, Path] = {}
@@ -529,12 +529,11 @@ def load_network(paths: list[Path]) -> tuple[Any, dict[str, Any]]:
         )
     if len(paths) == 1:
         return build_model(ckpts[0], paths[0]), ckpts[0]
-    models = [build_model(c, p) for p, c in zip(paths, ckpts, strict=True)]
-    by_path = dict(zip(paths, models, strict=True))
+    by_path = {p: build_model(c, p) for p, c in zip(paths, ckpts, strict=True)}
     try:
         model = SeparateHeadNets({h: by_path[owner[h]] for h in HEADS})
-    except ValueError as exc:
-        raise InputError(str(exc), path=owner["offset"], key="model_config") from None
+    except NetworkMismatch as exc:
+        raise InputError(str(exc), path=owner[exc.head], key="model_config") from None
     first = ckpts[paths.index(owner["semantic"])]
     info = {k: v for k, v in first.items() if k not in ("state_dict", "optimizer")}
     info["heads"] = list(HEADS)

@@ -164,6 +164,11 @@ def face_plane(
     return (-normal if np.dot(normal, -centre) < 0 else normal), centre
 
 
+def _span(local: np.ndarray) -> np.ndarray:
+    """(2, D): the :data:`OUTLINE_QUANTILE` and 1 minus it of each column of ``local``."""
+    return np.quantile(local, [OUTLINE_QUANTILE, 1.0 - OUTLINE_QUANTILE], axis=0)
+
+
 def face_normal(points: np.ndarray, rng: np.random.Generator) -> np.ndarray | None:
     """The normal of :func:`face_plane` alone."""
     plane = face_plane(points, rng)
@@ -227,7 +232,7 @@ def mount_on_face(
     shift = np.zeros(3)
     if int(part.class_id) == CLASS_IDS["line_fixed_handle"]:
         # a bar is seen whole along and across: its box holds the span of its points
-        lo, hi = np.quantile(local[:, :2], [OUTLINE_QUANTILE, 1.0 - OUTLINE_QUANTILE], axis=0)
+        lo, hi = _span(local[:, :2])
         shift[:2], half[:2] = (lo + hi) / 2.0, (hi - lo) / 2.0
     # the box stands on the face: its back on the face's plane, its front at the points'
     back = float((on_face - t) @ R[:, 2])
@@ -291,8 +296,7 @@ def centre_on_outline(part: PartEstimate, points: np.ndarray) -> PartEstimate:
     if len(index) < MIN_FACE_POINTS:
         return part
     R, t = np.asarray(part.R), np.asarray(part.t)
-    local = (points[index] - t) @ R[:, :2]
-    lo, hi = np.quantile(local, [OUTLINE_QUANTILE, 1.0 - OUTLINE_QUANTILE], axis=0)
+    lo, hi = _span((points[index] - t) @ R[:, :2])
     extents = np.asarray(part.extents)[:2]
     whole = np.abs((hi - lo) - extents) <= OUTLINE_SPAN_TOLERANCE * extents
     # the least move that puts the span inside the box (none when it already is), or onto

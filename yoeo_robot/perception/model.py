@@ -36,6 +36,7 @@ from yoeo_robot.perception.neighbors import DEFAULT_K, DEFAULT_RATIOS, Pyramid
 __all__ = [
     "HEADS",
     "ModelConfig",
+    "NetworkMismatch",
     "SeparateHeadNets",
     "YoeoNet",
     "count_parameters",
@@ -482,6 +483,14 @@ class YoeoNet(_HeadsForward):
         )
 
 
+class NetworkMismatch(ValueError):
+    """One of :class:`SeparateHeadNets`' networks does not fit the semantic one."""
+
+    def __init__(self, head: str, message: str) -> None:
+        super().__init__(message)
+        self.head = head
+
+
 class SeparateHeadNets(_HeadsForward):
     """Three networks used as one, each for the head it was trained for: the individual
     training of the paper's ablation (``train --heads semantic`` / ``offset`` / ``npcs``).
@@ -503,9 +512,10 @@ class SeparateHeadNets(_HeadsForward):
             other = nets[head].config
             for key in ("d_in", "num_classes", "npcs_bins", "k", "ratios"):
                 if getattr(other, key) != getattr(self.config, key):
-                    raise ValueError(
+                    raise NetworkMismatch(
+                        head,
                         f"the {head} network's {key} {getattr(other, key)!r} differs from "
-                        f"the semantic network's {getattr(self.config, key)!r}"
+                        f"the semantic network's {getattr(self.config, key)!r}",
                     )
 
     def dense(
