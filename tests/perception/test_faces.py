@@ -165,6 +165,58 @@ def test_a_line_handles_box_holds_the_span_of_its_bar():
     np.testing.assert_allclose(mounted.extents, size, atol=0.005)
 
 
+def _missed(points, n_part, keep, extra_local):
+    """Only the part points with ``keep(local)`` labelled as the part, the rest of it as the
+    door's, and ``extra_local`` (M,3) points of another protrusion added as the door's."""
+    local = (points[:n_part] - DOOR_T) @ DOOR_R
+    own = np.flatnonzero(keep(local))
+    points = np.concatenate([points, _on_door(extra_local)])
+    label = np.full(len(points), 4)
+    return points, label, own
+
+
+def test_a_knob_takes_in_the_points_of_it_the_network_missed():
+    """The network labelled only the middle of a 4 cm knob: the points standing off the
+    door beside it are its own too, up to 1 cm beyond them; a second knob 5 cm away is
+    not. Its box is as wide along y as along x."""
+    rng = np.random.default_rng(8)
+    size = np.array([0.04, 0.04, 0.03])
+    # the door as densely sampled as the knob, as a camera sees them
+    points, npcs = _scene(rng, size, n_part=100, n_face=16000)
+    other = np.column_stack([rng.uniform(0.06, 0.08, 30), rng.uniform(-0.01, 0.01, 30)])
+    other = np.column_stack([other, np.full(30, 0.03)])
+    points, label, own = _missed(
+        points, 100, lambda q: np.all(np.abs(q[:, :2]) < 0.012, axis=1), other
+    )
+    npcs = np.concatenate([npcs, np.zeros((30, 3))])
+    label[own] = int(PartClass.hinge_knob)
+    part = replace(_estimate(PartClass.hinge_knob, DOOR_R, size), point_index=own)
+    mounted = mount_on_face(part, points, label, npcs, rng)
+    assert mounted.extents[0] == pytest.approx(size[0], abs=0.004)
+    assert mounted.extents[1] == pytest.approx(mounted.extents[0], abs=1e-12)
+    true_t = _on_door(np.array([0.0, 0.0, size[2] / 2]))
+    assert np.linalg.norm((mounted.t - true_t) @ DOOR_R[:, :2]) < 0.003
+
+
+def test_a_line_handle_takes_in_the_ends_of_its_bar_the_network_missed():
+    """The network labelled the middle 8 cm of a 16 cm bar: the bar's points standing off
+    the door along it are its own too, up to a gap of 1 cm; a knob 3 cm beyond its end is
+    not."""
+    rng = np.random.default_rng(9)
+    size = np.array([0.16, 0.02, 0.03])
+    points, npcs = _scene(rng, size, n_part=240, n_face=6000)
+    knob = np.column_stack([rng.uniform(0.11, 0.13, 30), rng.uniform(-0.01, 0.01, 30)])
+    knob = np.column_stack([knob, np.full(30, 0.03)])
+    points, label, own = _missed(points, 240, lambda q: np.abs(q[:, 0]) < 0.04, knob)
+    npcs = np.concatenate([npcs, np.zeros((30, 3))])
+    label[own] = int(PartClass.line_fixed_handle)
+    part = replace(_estimate(PartClass.line_fixed_handle, DOOR_R, size), point_index=own)
+    mounted = mount_on_face(part, points, label, npcs, rng)
+    assert mounted.extents[0] == pytest.approx(size[0], abs=0.006)
+    true_t = _on_door(np.array([0.0, 0.0, size[2] / 2]))
+    assert abs((mounted.t - true_t) @ DOOR_R[:, 0]) < 0.004
+
+
 def test_no_face_around_the_part_leaves_it_as_it_was():
     rng = np.random.default_rng(2)
     size = np.array([0.035, 0.035, 0.03])

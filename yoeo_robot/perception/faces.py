@@ -28,6 +28,17 @@ hundreds of points. For each such part (:func:`mount_on_face`):
   :data:`STANDOFF_M` of the face's plane (face points the clustering took in: they widened
   a line handle's box across its bar; on ``synth_v1/val`` mIoU 48.7 -> 48.8 %, A10 43.0 ->
   43.3 %, and on ``synth_closed/val`` 46.6 -> 47.5 % and 30.9 -> 32.0 %);
+- the points the segmentation missed: whatever stands off the face beside a part is part of
+  it (a face is flat around what is mounted on it), so the points near the part that stand
+  off the face are taken in, whatever their label. A round part (knob, round handle,
+  button: symmetric about z) takes those within :data:`GROW_M` of the box its own such
+  points span, across the face and above its top, and leaves out its own points beyond
+  the face's reach (strays of the clustering, which spread a knob's box over 10-20 cm). A
+  line handle's bar takes those along the bar, in the band its own points span across it
+  (widened by :data:`BAR_BAND_M`), out to the first gap of :data:`BAR_GAP_M`. On
+  ``synth_v1/val`` a matched line handle's cluster holds 53 points where the truth has 88
+  (medians): its points span 1.7 of the posts' 2.8 cm of height, and a tenth of the boxes
+  came out shorter than 0.61 of the bar;
 - the box stands on the face: along z it reaches from the face's plane (its back, where the
   part is mounted) to the :data:`FRONT_QUANTILE` of its points' height, and its centre
   moves to the middle of the two, unless the plane lies more than :data:`MAX_BACK_GAP_M`
@@ -38,7 +49,14 @@ hundreds of points. For each such part (:func:`mount_on_face`):
   of its points (1-99 % quantiles, as for the panels' outline) and its centre that span's
   middle. The symmetric quantile about the aligned centre had added the centre's error
   twice and the front's depth noise; the box mIoU of line handles on ``synth_v1/val``
-  35.9 -> 52.5 %, of knobs 35.0 -> 39.7 % (README, model card).
+  35.9 -> 52.5 %, of knobs 35.0 -> 39.7 % (README, model card). A knob's front is seen whole
+  too, and is centred on its span the same way. A round part's box is as wide along y as
+  along x (their mean). With the points taken in, on ``synth_v1/val`` mIoU 52.55 -> 53.6 %
+  (line handles 52.5 -> 54.5 %, knobs 39.7 -> 45.8 %, round handles 69.0 -> 72.9 %), A10
+  44.15 -> 44.44 %; on ``synth_closed/val`` 52.0 -> 53.4 % and 32.7 -> 33.5 %. Centring round
+  handles on their span too cost them 72.9 -> 59.1 % (the side of their tall stem is seen);
+  a 1.5 cm margin for round parts, 2 cm gaps along a bar, or a 1 cm margin across it were
+  each worse.
 
 The part keeps its pose when the face shows fewer than :data:`MIN_FACE_POINTS` points or
 its plane fewer than :data:`MIN_PLANE_INLIERS` inliers.
@@ -83,13 +101,15 @@ from dataclasses import replace
 import numpy as np
 
 from yoeo_robot.geometry import box_half_extents, dominant_plane
-from yoeo_robot.parts import CLASS_IDS, PartEstimate
+from yoeo_robot.parts import CLASS_IDS, SYMMETRY, PartEstimate
 from yoeo_robot.segmentation.cluster import min_area_rectangle
 
 __all__ = [
+    "BAR_GAP_M",
     "FACE_CLASSES",
     "FACE_REACH_M",
     "FRONT_QUANTILE",
+    "GROW_M",
     "MAX_BACK_GAP_M",
     "MAX_OUTLINE_TURN_RAD",
     "MAX_PANEL_TURN_RAD",
@@ -140,6 +160,16 @@ back of the box its points span about the centre [m]."""
 FRONT_QUANTILE = 0.9
 """A mounted part's box reaches from its face's plane to this quantile of its points' height
 off the face (the 0.99 quantile of the other axes added the depth noise of its front)."""
+GROW_M = 0.01
+"""A round mounted part (knob, round handle, button) takes in the points standing off its face
+within this margin of the box its own such points span, across the face and above its top
+[m]."""
+BAR_GAP_M = 0.01
+"""A line handle's bar takes in the points standing off its face along the bar, beyond its
+own points' span, up to the first gap this long [m]."""
+BAR_BAND_M = 0.005
+"""... within the band its own points span across the bar and below their top, widened by
+this margin [m]."""
 MIN_PLANE_INLIERS = 10
 PLANE_HYPOTHESES = 100
 PLANE_SCORE_POINTS = 400
@@ -180,6 +210,42 @@ def _in_plane(v: np.ndarray, z: np.ndarray) -> np.ndarray | None:
     v = v - np.dot(v, z) * z
     length = float(np.linalg.norm(v))
     return None if length < 1e-6 else v / length
+
+
+def _grow_interval(values: np.ndarray, lo: float, hi: float, gap: float) -> tuple[float, float]:
+    """``[lo, hi]`` widened over the sorted ``values`` beyond it on each side, up to the first
+    gap longer than ``gap``."""
+    for v in np.sort(values[values > hi]):
+        if v - hi > gap:
+            break
+        hi = float(v)
+    for v in np.sort(values[values < lo])[::-1]:
+        if lo - v > gap:
+            break
+        lo = float(v)
+    return lo, hi
+
+
+def _standing_off(
+    class_id: int, own_off: np.ndarray, others: np.ndarray, t: np.ndarray, R: np.ndarray
+) -> np.ndarray:
+    """Which of ``others`` (M,3), the points near a mounted part that stand off its face and
+    are not its own, belong to it as well (module docstring): the part's box frame is
+    ``R``, ``t``; ``own_off`` (K,3) are its own points standing off the face."""
+    own = (own_off - t) @ R
+    local = (others - t) @ R
+    if class_id == CLASS_IDS["line_fixed_handle"]:
+        lo, hi = _span(own)
+        band = (local[:, 1] >= lo[1] - BAR_BAND_M) & (local[:, 1] <= hi[1] + BAR_BAND_M)
+        band &= local[:, 2] <= hi[2] + BAR_BAND_M
+        a, b = _grow_interval(local[band, 0], float(lo[0]), float(hi[0]), BAR_GAP_M)
+        return band & (local[:, 0] >= a) & (local[:, 0] <= b)
+    if SYMMETRY.get(class_id) == "zinf":
+        lo, hi = own.min(axis=0), own.max(axis=0)
+        flat = local[:, :2]
+        across = np.all((flat >= lo[:2] - GROW_M) & (flat <= hi[:2] + GROW_M), axis=1)
+        return across & (local[:, 2] <= hi[2] + GROW_M)
+    return np.zeros(len(others), bool)
 
 
 def mount_on_face(
@@ -224,16 +290,30 @@ def mount_on_face(
         R = np.stack([x, np.cross(z, x), z], axis=1)
         t = np.median(own - float(part.scale) * npcs[index] @ R.T, axis=0)
     # the extents from the points standing off the face: the face's own points that the
-    # clustering took in would widen the box across it
+    # clustering took in would widen the box across it; and those it missed, which stand
+    # off the face beside the part, are taken in
+    class_id = int(part.class_id)
     off = (own - on_face) @ z > STANDOFF_M
-    kept = own[off] if np.count_nonzero(off) >= MIN_STANDOFF_POINTS else own
+    kept = own
+    if np.count_nonzero(off) >= MIN_STANDOFF_POINTS:
+        if (
+            SYMMETRY.get(class_id) == "zinf"
+            and np.count_nonzero(off & near[index]) >= MIN_STANDOFF_POINTS
+        ):
+            off &= near[index]  # a round part's own points beyond its face's reach are strays
+        others = points[near & ~member]
+        others = others[(others - on_face) @ z > STANDOFF_M]
+        kept = np.concatenate([own[off], others[_standing_off(class_id, own[off], others, t, R)]])
     local = (kept - t) @ R
     half = box_half_extents(local, extent_quantile)
     shift = np.zeros(3)
-    if int(part.class_id) == CLASS_IDS["line_fixed_handle"]:
-        # a bar is seen whole along and across: its box holds the span of its points
+    if class_id in (CLASS_IDS["line_fixed_handle"], CLASS_IDS["hinge_knob"]):
+        # a bar, or a knob's front, is seen whole across the face: its box holds the span of
+        # its points
         lo, hi = _span(local[:, :2])
         shift[:2], half[:2] = (lo + hi) / 2.0, (hi - lo) / 2.0
+    if SYMMETRY.get(class_id) == "zinf":  # round about z: as wide along y as along x
+        half[:2] = float(np.mean(half[:2]))
     # the box stands on the face: its back on the face's plane, its front at the points'
     back = float((on_face - t) @ R[:, 2])
     front = float(np.quantile(local[:, 2], FRONT_QUANTILE))
