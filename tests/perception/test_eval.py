@@ -15,7 +15,7 @@ from yoeo_robot.errors import InputError, RuntimeFailure
 from yoeo_robot.geometry import rotation_about
 from yoeo_robot.parts import JOINT_PRIORS, PartClass, PartEstimate
 from yoeo_robot.perception.metrics import ScenePrediction, evaluate
-from yoeo_robot.perception.postprocess import run_postprocess
+from yoeo_robot.perception.postprocess import PostprocessConfig, run_postprocess
 from yoeo_robot.scene import Scene, find_scene_files, write_scene
 
 CLASSES = (
@@ -162,7 +162,12 @@ def test_postprocess_on_ground_truth_outputs_through_evaluate(scene_dir):
         offsets = np.zeros((scene.num_points, 3))
         offsets[part] = scene.part_t[scene.instance[part]] - scene.points[part]
         result = run_postprocess(
-            scene.points, scene.semantic, np.ones(scene.num_points), offsets, scene.npcs
+            scene.points,
+            scene.semantic,
+            np.ones(scene.num_points),
+            offsets,
+            scene.npcs,
+            PostprocessConfig(drawer_depth_ratio=None),  # no prior on drawers' depth: exact
         )
         return ScenePrediction(parts=result.parts, sem_label=scene.semantic)
 

@@ -10,7 +10,9 @@ import pytest
 from yoeo_robot.geometry import rotation_about
 from yoeo_robot.parts import PartClass, PartEstimate
 from yoeo_robot.perception.faces import (
+    DRAWER_DEPTH_RATIO,
     centre_on_outline,
+    depth_from_body,
     face_normal,
     mount_on_face,
     snap_to_outline,
@@ -322,3 +324,34 @@ def test_a_panel_seen_whole_across_an_axis_is_centred_on_its_face_there():
     # a span far from the box's extent on both axes (most of the face hidden): unchanged
     small = replace(part, extents=np.array([0.9, 0.7, 0.02]))
     assert centre_on_outline(small, points) is small
+
+
+def test_a_drawers_depth_joins_the_bodys_extent_behind_its_front():
+    """The network gives a 40 x 15 cm drawer 20 cm of depth; the cabinet's side shows 50 cm
+    behind its front. The depth becomes sqrt(0.20 * 0.74 * 0.50) = 27 cm, the front stays."""
+    rng = np.random.default_rng(10)
+    front = np.column_stack([rng.uniform(-0.2, 0.2, 400), rng.uniform(-0.075, 0.075, 400)])
+    front = np.column_stack([front, np.zeros(400)])
+    side = np.column_stack(
+        [np.full(300, 0.25), rng.uniform(-0.3, 0.3, 300), rng.uniform(-0.5, 0.0, 300)]
+    )
+    points = _on_door(np.concatenate([front, side]))
+    part = PartEstimate(
+        class_id=int(PartClass.slider_drawer),
+        score=0.5,
+        R=DOOR_R,
+        t=_on_door(np.array([0.0, 0.0, -0.1])),
+        scale=0.5,
+        extents=np.array([0.4, 0.15, 0.2]),
+        point_index=np.arange(400),
+    ).with_prior_joint()
+    out = depth_from_body(part, points)
+    depth = np.sqrt(0.2 * DRAWER_DEPTH_RATIO * 0.5 * 0.99)  # the side's 0.99 quantile
+    assert out.extents[2] == pytest.approx(depth, rel=0.01)
+    np.testing.assert_allclose(out.extents[:2], part.extents[:2])
+    np.testing.assert_allclose(out.R, part.R)
+    front_of = lambda p: float(p.t @ p.R[:, 2]) + p.extents[2] / 2  # noqa: E731
+    assert front_of(out) == pytest.approx(front_of(part), abs=1e-9)
+    # only the drawer's front is seen, with 2 cm of frame behind it: no change
+    frame = _on_door(np.column_stack([np.full(50, 0.21), np.zeros(50), np.linspace(-0.02, 0, 50)]))
+    assert depth_from_body(part, np.concatenate([points[:400], frame])) is part

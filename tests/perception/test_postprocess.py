@@ -118,9 +118,14 @@ def _errors(scene: Scene, parts):
     return acc, acc.summary()
 
 
+# without the drawers' depth from the body behind them: a prior, which moves even a perfect
+# drawer's box (test_a_drawers_depth_joins_the_body_its_front_stands_on)
+EXACT = PostprocessConfig(drawer_depth_ratio=None)
+
+
 def test_perfect_outputs_give_exact_parts(rng):
     scene = cabinet_view(rng)
-    result = run_postprocess(*network_outputs(scene, rng))
+    result = run_postprocess(*network_outputs(scene, rng), EXACT)
     assert len(result.parts) == 4 and result.dropped == 0
     _, summary = _errors(scene, result.parts)
     o = summary["overall"]
@@ -138,7 +143,7 @@ def test_perfect_outputs_give_exact_parts(rng):
 def test_noisy_outputs_still_give_accurate_parts(rng):
     scene = cabinet_view(rng)
     outputs = network_outputs(scene, rng, npcs_noise=0.01, offset_noise_m=0.01, outliers=0.25)
-    parts = parts_from_predictions(*outputs)
+    parts = parts_from_predictions(*outputs, EXACT)
     assert len(parts) == 4
     acc, summary = _errors(scene, parts)
     assert summary["overall"]["n_matched"] == 4
@@ -148,6 +153,23 @@ def test_noisy_outputs_still_give_accurate_parts(rng):
         # extents come from the observed points in the fitted frame, not the noisy NPCS
         assert record.S_e_m < 0.005
     assert summary["overall"]["a5"] == 100.0
+
+
+def test_a_drawers_depth_joins_the_body_its_front_stands_on(rng):
+    """With the defaults, a perfect drawer keeps its front, rotation, width and height; only
+    its depth (and its centre along z) joins the cabinet's extent behind the front."""
+    scene = cabinet_view(rng)
+    outputs = network_outputs(scene, rng)
+    exact = [p for p in run_postprocess(*outputs, EXACT).parts if p.class_id == 5]
+    joined = [p for p in run_postprocess(*outputs).parts if p.class_id == 5]
+    assert len(joined) == 2
+    for part in joined:
+        before = min(exact, key=lambda p: np.linalg.norm(p.t - part.t))
+        front = lambda p: p.t @ p.R[:, 2] + p.extents[2] / 2  # noqa: E731
+        assert front(part) == pytest.approx(front(before), abs=1e-6)
+        np.testing.assert_allclose(part.R, before.R)
+        np.testing.assert_allclose(part.extents[:2], before.extents[:2])
+        assert abs(part.extents[2] - before.extents[2]) > 1e-3
 
 
 def test_touching_drawers_become_two_parts_with_their_own_points(rng):

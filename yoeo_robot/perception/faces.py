@@ -78,6 +78,22 @@ whole: along x and along y of the box, where its points' span (1-99 % quantiles)
 with its extent within :data:`OUTLINE_SPAN_TOLERANCE`, the box moves by the least that
 puts the span inside it (:func:`centre_on_outline`).
 
+**A drawer's depth** (:func:`depth_from_body`): the camera sees a drawer's front and little
+else of it, so its depth comes from the NPCS alone, and on the validation splits that was
+9 / 12 cm off (medians; ``synth_v1`` / ``synth_closed``). But the object's points reach
+behind the front (a cabinet's side or top), and a drawer runs most of its cabinet's depth:
+the depth becomes the geometric mean of the aligned one and :data:`DRAWER_DEPTH_RATIO` times
+that reach (the :data:`BODY_QUANTILE` of the points' depth behind the front), the front
+staying where it is; a reach under :data:`MIN_BODY_M` (a front seen alone) leaves the drawer
+as it is. The ratio is the median over matched drawers of the training split. On
+``synth_v1/val`` drawers' mIoU 48.2 -> 50.2 % and A10 34.0 -> 38.0 % (their centres within
+10 cm more often); on ``synth_closed/val`` 46.2 -> 48.8 % and 23.1 -> 25.0 %. With the
+matches held fixed, drawers' mIoU on the two splits: the network's depth 48.2 / 46.2 %, the
+reach times the ratio alone 49.8 / 48.6 %, the geometric mean 51.1 / 49.1 %, the arithmetic
+mean 50.8 / 49.1 %, the smaller of the two 50.6 / 46.6 %, weights 0.3 / 0.7 toward the reach
+(in the logarithm) 50.1 / 48.2 % and 51.2 / 49.7 %; equal weights, the one choice that needs
+no fitting, are shipped.
+
 Chosen on ``synth_v1/val`` (README, model card), with dense inference: the mounted parts
 took R_e 12.4 -> 9.0 deg and A10 32.7 -> 40.0 % (with their 3 cm clustering radius); the
 panels then R_e 8.9 -> 8.1 deg and A10 40.7 -> 41.6 % (drawers' A10 21 -> 29 %). A plane's
@@ -106,6 +122,8 @@ from yoeo_robot.segmentation.cluster import min_area_rectangle
 
 __all__ = [
     "BAR_GAP_M",
+    "BODY_QUANTILE",
+    "DRAWER_DEPTH_RATIO",
     "FACE_CLASSES",
     "FACE_REACH_M",
     "FRONT_QUANTILE",
@@ -113,6 +131,7 @@ __all__ = [
     "MAX_BACK_GAP_M",
     "MAX_OUTLINE_TURN_RAD",
     "MAX_PANEL_TURN_RAD",
+    "MIN_BODY_M",
     "MIN_FACE_POINTS",
     "MIN_PLANE_INLIERS",
     "MIN_TURN_RAD",
@@ -120,6 +139,7 @@ __all__ = [
     "PANEL_CLASSES",
     "PLANE_TOLERANCE_M",
     "centre_on_outline",
+    "depth_from_body",
     "face_normal",
     "face_plane",
     "mount_on_face",
@@ -170,6 +190,15 @@ own points' span, up to the first gap this long [m]."""
 BAR_BAND_M = 0.005
 """... within the band its own points span across the bar and below their top, widened by
 this margin [m]."""
+DRAWER_DEPTH_RATIO = 0.74
+"""A drawer's depth over the object's extent behind the drawer's front: the median over the
+drawers matched on every eighth view of ``synth_v1/train`` (50 drawers; 0.53-0.92 on the
+validation split, the 10-90 % range)."""
+BODY_QUANTILE = 0.99
+"""The object's extent behind a drawer's front: this quantile of its points' depth there."""
+MIN_BODY_M = 0.05
+"""Less than this behind a drawer's front (its frame and the depth noise of a front seen
+alone) says nothing of the body's depth, and the drawer keeps its own [m]."""
 MIN_PLANE_INLIERS = 10
 PLANE_HYPOTHESES = 100
 PLANE_SCORE_POINTS = 400
@@ -387,3 +416,23 @@ def centre_on_outline(part: PartEstimate, points: np.ndarray) -> PartEstimate:
     if not np.any(np.abs(shift) > 0.0):
         return part
     return replace(part, t=t + R[:, :2] @ shift).with_prior_joint()
+
+
+def depth_from_body(
+    part: PartEstimate, points: np.ndarray, ratio: float = DRAWER_DEPTH_RATIO
+) -> PartEstimate:
+    """``part`` (a drawer) with its depth the geometric mean of its own and ``ratio`` times
+    the object's extent behind its front, the front staying where it is (module docstring).
+    ``points`` (N,3) are the object's; unchanged when they reach less than
+    :data:`MIN_BODY_M` behind the front."""
+    R, t = np.asarray(part.R), np.asarray(part.t)
+    extents = np.asarray(part.extents, dtype=float).copy()
+    z = R[:, 2]
+    front = float(t @ z) + extents[2] / 2.0  # the front face is at z = +ez/2 (spec)
+    behind = float(np.quantile(front - np.asarray(points) @ z, BODY_QUANTILE))
+    if behind < MIN_BODY_M or extents[2] <= 0.0:
+        return part
+    depth = float(np.sqrt(extents[2] * ratio * behind))
+    shift = (extents[2] - depth) / 2.0  # the box shrinks or grows behind its front
+    extents[2] = depth
+    return replace(part, t=t + shift * z, extents=extents).with_prior_joint()

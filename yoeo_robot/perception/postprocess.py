@@ -37,9 +37,11 @@ from yoeo_robot.parts import CLASS_NAMES, PartEstimate
 from yoeo_robot.perception.align import ransac_umeyama
 from yoeo_robot.perception.cluster import Cluster, ClusterParams, cluster_by_class
 from yoeo_robot.perception.faces import (
+    DRAWER_DEPTH_RATIO,
     FACE_CLASSES,
     PANEL_CLASSES,
     centre_on_outline,
+    depth_from_body,
     mount_on_face,
     snap_to_outline,
     square_to_face,
@@ -149,6 +151,13 @@ class PostprocessConfig(StrictModel):
         "their x onto its outline and their centre onto its span where it is seen whole, "
         "and whose z extent follows face_side_fraction (yoeo_robot.perception.faces); [] "
         "keeps the alignment's pose and extents.",
+    )
+    drawer_depth_ratio: float | None = Field(
+        default=DRAWER_DEPTH_RATIO,
+        gt=0.0,
+        description="A drawer's (a panel_classes drawer's) depth becomes the geometric mean of "
+        "its aligned depth and this ratio times the object's extent behind its front "
+        "(yoeo_robot.perception.faces.depth_from_body); null keeps the aligned depth.",
     )
     seed: int = Field(default=0, description="Seed of the RANSAC sampling (deterministic).")
 
@@ -267,7 +276,8 @@ def run_postprocess(
 
     A part's score is the mean class score of its points times its RANSAC inlier ratio.
     Parts of ``config.face_classes`` then take their rotation from the face they stand on,
-    and those of ``config.panel_classes`` their z axis from their own main face
+    and those of ``config.panel_classes`` their z axis from their own main face; a drawer
+    then joins its depth with the object's extent behind its front
     (:mod:`yoeo_robot.perception.faces`).
     """
     config = config or PostprocessConfig()
@@ -327,6 +337,8 @@ def run_postprocess(
         elif name in config.panel_classes:
             part = snap_to_outline(square_to_face(part, points, rng), points)
             part = centre_on_outline(part, points)
+            if name == "slider_drawer" and config.drawer_depth_ratio is not None:
+                part = depth_from_body(part, points, config.drawer_depth_ratio)
         parts.append(part)
     aligned = time.perf_counter()
     parts.sort(key=lambda p: -p.score)
