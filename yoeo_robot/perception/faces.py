@@ -241,18 +241,21 @@ def _in_plane(v: np.ndarray, z: np.ndarray) -> np.ndarray | None:
     return None if length < 1e-6 else v / length
 
 
+def _reach(start: float, beyond: np.ndarray, gap: float) -> float:
+    """How far the sorted distances ``beyond`` (>= 0, from ``start``) run on from ``start``
+    before the first step longer than ``gap``: ``start`` plus the last one reached."""
+    steps = np.diff(np.concatenate([[0.0], beyond]))
+    stop = np.flatnonzero(steps > gap)
+    count = int(stop[0]) if len(stop) else len(beyond)
+    return start + (float(beyond[count - 1]) if count else 0.0)
+
+
 def _grow_interval(values: np.ndarray, lo: float, hi: float, gap: float) -> tuple[float, float]:
-    """``[lo, hi]`` widened over the sorted ``values`` beyond it on each side, up to the first
-    gap longer than ``gap``."""
-    for v in np.sort(values[values > hi]):
-        if v - hi > gap:
-            break
-        hi = float(v)
-    for v in np.sort(values[values < lo])[::-1]:
-        if lo - v > gap:
-            break
-        lo = float(v)
-    return lo, hi
+    """``[lo, hi]`` widened over ``values`` beyond it on each side, up to the first gap
+    between neighbouring values longer than ``gap``."""
+    up = _reach(hi, np.sort(values[values > hi] - hi), gap)
+    down = -_reach(-lo, np.sort(lo - values[values < lo]), gap)
+    return down, up
 
 
 def _standing_off(
