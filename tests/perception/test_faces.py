@@ -17,6 +17,7 @@ from yoeo_robot.perception.faces import (
     mount_on_face,
     snap_to_outline,
     square_to_face,
+    widen_to_outline,
 )
 from yoeo_robot.perception.postprocess import PostprocessConfig
 
@@ -355,3 +356,30 @@ def test_a_drawers_depth_joins_the_bodys_extent_behind_its_front():
     # only the drawer's front is seen, with 2 cm of frame behind it: no change
     frame = _on_door(np.column_stack([np.full(50, 0.21), np.zeros(50), np.linspace(-0.02, 0, 50)]))
     assert depth_from_body(part, np.concatenate([points[:400], frame])) is part
+
+
+def test_a_drawer_narrower_than_its_points_takes_their_span():
+    """The alignment gave a 40 x 15 cm drawer front a 12 cm height (its inliers a subset): its
+    points' span, 1.25 times that, becomes the height; along x the span agrees and stays.
+    A span over 1.6 times the extent (a neighbour's points taken in) changes nothing."""
+    rng = np.random.default_rng(11)
+    face = np.column_stack([rng.uniform(-0.2, 0.2, 900), rng.uniform(-0.075, 0.075, 900)])
+    points = _on_door(np.column_stack([face, np.zeros(900)]))
+    part = PartEstimate(
+        class_id=int(PartClass.slider_drawer),
+        score=0.5,
+        R=DOOR_R,
+        t=DOOR_T + DOOR_R @ np.array([0.0, 0.01, -0.15]),
+        scale=0.5,
+        extents=np.array([0.4, 0.12, 0.3]),
+        point_index=np.arange(900),
+    ).with_prior_joint()
+    out = widen_to_outline(part, points)
+    assert out.extents[1] == pytest.approx(0.15 * 0.98, abs=0.003)  # the 1-99 % span
+    assert out.extents[0] == part.extents[0] and out.extents[2] == part.extents[2]
+    local = DOOR_R.T @ (out.t - DOOR_T)
+    assert abs(local[1]) < 0.003  # centred on the span
+    assert local[0] == pytest.approx(0.0) and local[2] == pytest.approx(-0.15)
+    np.testing.assert_allclose(out.R, part.R)
+    narrow = replace(part, extents=np.array([0.4, 0.08, 0.3]))  # 0.147 / 0.08 > 1.6
+    assert widen_to_outline(narrow, points) is narrow

@@ -76,7 +76,16 @@ it (:func:`snap_to_outline`). Extents stay as aligned (re-reading them in the ne
 cost box IoU on the validation split), and so does the centre, except across a face seen
 whole: along x and along y of the box, where its points' span (1-99 % quantiles) agrees
 with its extent within :data:`OUTLINE_SPAN_TOLERANCE`, the box moves by the least that
-puts the span inside it (:func:`centre_on_outline`).
+puts the span inside it (:func:`centre_on_outline`). A drawer's box is widened first: along x
+or y, where its points span more than 1 + :data:`OUTLINE_SPAN_TOLERANCE` and at most
+:data:`MAX_SPAN_RATIO` times its extent, the extent becomes the span, centred on it
+(:func:`widen_to_outline`). The extents come from the alignment's inliers, a subset of the
+drawer's points: on ``synth_v1/val`` 25 of 86 matched drawers came out under 0.8 of their
+true height while their points spanned 0.92 of it (medians). Drawers' mIoU 50.2 -> 51.9 %
+there, 48.8 -> 49.4 % on ``synth_closed/val``. With the matches held fixed and before the
+depth step, the cap took the two splits' drawers 48.2 -> 50.0 % and 46.2 -> 47.7 %, no cap
+48.2 -> 51.0 % and 46.2 -> 46.5 %; doors and lids widened too cost ``synth_v1/val`` A5
+37.5 -> 36.8 %.
 
 **A drawer's depth** (:func:`depth_from_body`): the camera sees a drawer's front and little
 else of it, so its depth comes from the NPCS alone, and on the validation splits that was
@@ -131,6 +140,7 @@ __all__ = [
     "MAX_BACK_GAP_M",
     "MAX_OUTLINE_TURN_RAD",
     "MAX_PANEL_TURN_RAD",
+    "MAX_SPAN_RATIO",
     "MIN_BODY_M",
     "MIN_FACE_POINTS",
     "MIN_PLANE_INLIERS",
@@ -145,6 +155,7 @@ __all__ = [
     "mount_on_face",
     "snap_to_outline",
     "square_to_face",
+    "widen_to_outline",
 ]
 
 FACE_CLASSES = ("line_fixed_handle", "round_fixed_handle", "slider_button", "hinge_knob")
@@ -168,6 +179,10 @@ from the direction of the handle's bar."""
 OUTLINE_SPAN_TOLERANCE = 0.15
 """A panel's points span its face whole along x (or y) when their span lies within this
 fraction of its extent there."""
+MAX_SPAN_RATIO = 1.6
+"""A drawer whose points span more than 1 + :data:`OUTLINE_SPAN_TOLERANCE` times its box's
+extent along x or y takes that span as its extent there, up to this many times the extent
+(beyond it the points hold more than the drawer: a neighbour, a strip of frame)."""
 OUTLINE_QUANTILE = 0.01
 """The span of a panel's points: from this quantile of a coordinate to 1 minus it."""
 MIN_FACE_POINTS = 20
@@ -419,6 +434,27 @@ def centre_on_outline(part: PartEstimate, points: np.ndarray) -> PartEstimate:
     if not np.any(np.abs(shift) > 0.0):
         return part
     return replace(part, t=t + R[:, :2] @ shift).with_prior_joint()
+
+
+def widen_to_outline(part: PartEstimate, points: np.ndarray) -> PartEstimate:
+    """``part`` (a drawer) with its extent along x and along y, where its points' span is
+    longer by more than :data:`OUTLINE_SPAN_TOLERANCE` and at most :data:`MAX_SPAN_RATIO`
+    times, set to that span and centred on it (module docstring); unchanged elsewhere."""
+    index = np.asarray(part.point_index)
+    if len(index) < MIN_FACE_POINTS:
+        return part
+    R, t = np.asarray(part.R), np.asarray(part.t)
+    lo, hi = _span((points[index] - t) @ R[:, :2])
+    extents = np.asarray(part.extents, dtype=float).copy()
+    span = hi - lo
+    wide = (span > (1.0 + OUTLINE_SPAN_TOLERANCE) * extents[:2]) & (
+        span <= MAX_SPAN_RATIO * extents[:2]
+    )
+    if not np.any(wide):
+        return part
+    extents[:2] = np.where(wide, span, extents[:2])
+    shift = np.where(wide, (lo + hi) / 2.0, 0.0)
+    return replace(part, t=t + R[:, :2] @ shift, extents=extents).with_prior_joint()
 
 
 def depth_from_body(
