@@ -32,9 +32,12 @@ def _config(**fields) -> KinovaRs485Config:
     bus.update(fields.pop("bus", {}))
     # real time on a shared, busy test machine: a watchdog and a reply timeout with wide
     # margins (the YAML ships 80 ms and 20 ms; 300 ms was once not enough on a loaded 2-core
-    # machine); the tests check behaviour, not timing
+    # machine); the tests check behaviour, not timing. So is the tracking limit: the
+    # emulated actuators follow in real time, and a 30 ms cycle delayed on a loaded machine
+    # once left a joint 5.03 deg behind the plan (the shipped limit is 5 deg; the tracking
+    # fault itself is tested on the mock arm)
     bus.setdefault("reply_timeout_ms", 1000.0)
-    safety = dict(watchdog_ms=500.0)
+    safety = dict(watchdog_ms=500.0, max_tracking_error_deg=15.0)
     safety.update(fields.pop("safety", {}))
     return KinovaRs485Config(bus=bus, safety=safety, **fields)
 
