@@ -35,7 +35,7 @@ def _config(**fields) -> KinovaRs485Config:
     # machine); the tests check behaviour, not timing. So is the tracking limit: the
     # emulated actuators follow in real time, and a 30 ms cycle delayed on a loaded machine
     # once left a joint 5.03 deg behind the plan (the shipped limit is 5 deg; the tracking
-    # fault itself is tested on the mock arm)
+    # fault itself is tested in test_safety_layer.py)
     bus.setdefault("reply_timeout_ms", 1000.0)
     safety = dict(watchdog_ms=500.0, max_tracking_error_deg=15.0)
     safety.update(fields.pop("safety", {}))
