@@ -17,7 +17,6 @@ from yoeo_robot.perception.faces import (
     mount_on_face,
     snap_to_outline,
     square_to_face,
-    widen_to_outline,
 )
 from yoeo_robot.perception.postprocess import PostprocessConfig
 
@@ -374,7 +373,7 @@ def test_a_drawer_narrower_than_its_points_takes_their_span():
         extents=np.array([0.4, 0.12, 0.3]),
         point_index=np.arange(900),
     ).with_prior_joint()
-    out = widen_to_outline(part, points)
+    out = centre_on_outline(part, points, widen=True)
     assert out.extents[1] == pytest.approx(0.15 * 0.98, abs=0.003)  # the 1-99 % span
     assert out.extents[0] == part.extents[0] and out.extents[2] == part.extents[2]
     local = DOOR_R.T @ (out.t - DOOR_T)
@@ -382,4 +381,4 @@ def test_a_drawer_narrower_than_its_points_takes_their_span():
     assert local[0] == pytest.approx(0.0) and local[2] == pytest.approx(-0.15)
     np.testing.assert_allclose(out.R, part.R)
     narrow = replace(part, extents=np.array([0.4, 0.08, 0.3]))  # 0.147 / 0.08 > 1.6
-    assert widen_to_outline(narrow, points) is narrow
+    assert centre_on_outline(narrow, points, widen=True) is narrow

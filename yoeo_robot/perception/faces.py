@@ -76,16 +76,15 @@ it (:func:`snap_to_outline`). Extents stay as aligned (re-reading them in the ne
 cost box IoU on the validation split), and so does the centre, except across a face seen
 whole: along x and along y of the box, where its points' span (1-99 % quantiles) agrees
 with its extent within :data:`OUTLINE_SPAN_TOLERANCE`, the box moves by the least that
-puts the span inside it (:func:`centre_on_outline`). A drawer's box is widened first: along x
-or y, where its points span more than 1 + :data:`OUTLINE_SPAN_TOLERANCE` and at most
-:data:`MAX_SPAN_RATIO` times its extent, the extent becomes the span, centred on it
-(:func:`widen_to_outline`). The extents come from the alignment's inliers, a subset of the
-drawer's points: on ``synth_v1/val`` 25 of 86 matched drawers came out under 0.8 of their
-true height while their points spanned 0.92 of it (medians). Drawers' mIoU 50.2 -> 51.9 %
-there, 48.8 -> 49.4 % on ``synth_closed/val``. With the matches held fixed and before the
-depth step, the cap took the two splits' drawers 48.2 -> 50.0 % and 46.2 -> 47.7 %, no cap
-48.2 -> 51.0 % and 46.2 -> 46.5 %; doors and lids widened too cost ``synth_v1/val`` A5
-37.5 -> 36.8 %.
+puts the span inside it (:func:`centre_on_outline`). A drawer's box is also widened there:
+along x or y, where its points span more than 1 + :data:`OUTLINE_SPAN_TOLERANCE` and at most
+:data:`MAX_SPAN_RATIO` times its extent, the extent becomes the span, centred on it. The
+extents come from the alignment's inliers, a subset of the drawer's points: on
+``synth_v1/val`` 25 of 86 matched drawers came out under 0.8 of their true height while
+their points spanned 0.92 of it (medians). Drawers' mIoU 50.2 -> 51.9 % there, 48.8 ->
+49.4 % on ``synth_closed/val``. With the matches held fixed and before the depth step, the
+cap took the two splits' drawers 48.2 -> 50.0 % and 46.2 -> 47.7 %, no cap 48.2 -> 51.0 %
+and 46.2 -> 46.5 %; doors and lids widened too cost ``synth_v1/val`` A5 37.5 -> 36.8 %.
 
 **A drawer's depth** (:func:`depth_from_body`): the camera sees a drawer's front and little
 else of it, so its depth comes from the NPCS alone, and on the validation splits that was
@@ -155,7 +154,6 @@ __all__ = [
     "mount_on_face",
     "snap_to_outline",
     "square_to_face",
-    "widen_to_outline",
 ]
 
 FACE_CLASSES = ("line_fixed_handle", "round_fixed_handle", "slider_button", "hinge_knob")
@@ -340,13 +338,11 @@ def mount_on_face(
     # clustering took in would widen the box across it; and those it missed, which stand
     # off the face beside the part, are taken in
     class_id = int(part.class_id)
+    round_part = SYMMETRY.get(class_id) == "zinf"
     off = (own - on_face) @ z > STANDOFF_M
     kept = own
     if np.count_nonzero(off) >= MIN_STANDOFF_POINTS:
-        if (
-            SYMMETRY.get(class_id) == "zinf"
-            and np.count_nonzero(off & near[index]) >= MIN_STANDOFF_POINTS
-        ):
+        if round_part and np.count_nonzero(off & near[index]) >= MIN_STANDOFF_POINTS:
             off &= near[index]  # a round part's own points beyond its face's reach are strays
         others = points[near & ~member]
         others = others[(others - on_face) @ z > STANDOFF_M]
@@ -359,7 +355,7 @@ def mount_on_face(
         # its points
         lo, hi = _span(local[:, :2])
         shift[:2], half[:2] = (lo + hi) / 2.0, (hi - lo) / 2.0
-    if SYMMETRY.get(class_id) == "zinf":  # round about z: as wide along y as along x
+    if round_part:  # round about z: as wide along y as along x
         half[:2] = float(np.mean(half[:2]))
     # the box stands on the face: its back on the face's plane, its front at the points'
     back = float((on_face - t) @ R[:, 2])
@@ -413,47 +409,32 @@ def snap_to_outline(part: PartEstimate, points: np.ndarray) -> PartEstimate:
     return replace(part, R=R @ about_z).with_prior_joint()
 
 
-def centre_on_outline(part: PartEstimate, points: np.ndarray) -> PartEstimate:
+def centre_on_outline(part: PartEstimate, points: np.ndarray, widen: bool = False) -> PartEstimate:
     """``part`` (a door, drawer or lid) moved along x and along y of its box, on each axis
     where its points' span agrees with its extent within :data:`OUTLINE_SPAN_TOLERANCE`
     (the face is seen whole across that axis): by the least move that puts the span inside
     the box, or onto the span's middle when the span is the longer. A box that already
-    holds its points' span is left as it is (a ground-truth pose stays exact)."""
+    holds its points' span is left as it is (a ground-truth pose stays exact). With
+    ``widen`` (a drawer), an axis whose span is longer than that, up to
+    :data:`MAX_SPAN_RATIO` times the extent, takes the span as its extent, centred on it
+    (module docstring)."""
     index = np.asarray(part.point_index)
     if len(index) < MIN_FACE_POINTS:
         return part
     R, t = np.asarray(part.R), np.asarray(part.t)
     lo, hi = _span((points[index] - t) @ R[:, :2])
-    extents = np.asarray(part.extents)[:2]
-    whole = np.abs((hi - lo) - extents) <= OUTLINE_SPAN_TOLERANCE * extents
+    extents = np.asarray(part.extents, dtype=float)
+    span, flat = hi - lo, extents[:2]
+    whole = np.abs(span - flat) <= OUTLINE_SPAN_TOLERANCE * flat
+    wide = widen & (span > (1.0 + OUTLINE_SPAN_TOLERANCE) * flat) & (span <= MAX_SPAN_RATIO * flat)
     # the least move that puts the span inside the box (none when it already is), or onto
-    # the box's middle when the span is the longer
-    inside = np.maximum(hi - extents / 2.0, 0.0) + np.minimum(lo + extents / 2.0, 0.0)
-    shift = np.where(hi - lo >= extents, (lo + hi) / 2.0, inside)
-    shift = np.where(whole, shift, 0.0)
-    if not np.any(np.abs(shift) > 0.0):
+    # the box's middle when the span is the longer (always, on a widened axis)
+    inside = np.maximum(hi - flat / 2.0, 0.0) + np.minimum(lo + flat / 2.0, 0.0)
+    shift = np.where(span >= flat, (lo + hi) / 2.0, inside)
+    shift = np.where(whole | wide, shift, 0.0)
+    if not np.any(wide) and not np.any(np.abs(shift) > 0.0):
         return part
-    return replace(part, t=t + R[:, :2] @ shift).with_prior_joint()
-
-
-def widen_to_outline(part: PartEstimate, points: np.ndarray) -> PartEstimate:
-    """``part`` (a drawer) with its extent along x and along y, where its points' span is
-    longer by more than :data:`OUTLINE_SPAN_TOLERANCE` and at most :data:`MAX_SPAN_RATIO`
-    times, set to that span and centred on it (module docstring); unchanged elsewhere."""
-    index = np.asarray(part.point_index)
-    if len(index) < MIN_FACE_POINTS:
-        return part
-    R, t = np.asarray(part.R), np.asarray(part.t)
-    lo, hi = _span((points[index] - t) @ R[:, :2])
-    extents = np.asarray(part.extents, dtype=float).copy()
-    span = hi - lo
-    wide = (span > (1.0 + OUTLINE_SPAN_TOLERANCE) * extents[:2]) & (
-        span <= MAX_SPAN_RATIO * extents[:2]
-    )
-    if not np.any(wide):
-        return part
-    extents[:2] = np.where(wide, span, extents[:2])
-    shift = np.where(wide, (lo + hi) / 2.0, 0.0)
+    extents = np.concatenate([np.where(wide, span, flat), extents[2:]])
     return replace(part, t=t + R[:, :2] @ shift, extents=extents).with_prior_joint()
 
 

@@ -45,7 +45,6 @@ from yoeo_robot.perception.faces import (
     mount_on_face,
     snap_to_outline,
     square_to_face,
-    widen_to_outline,
 )
 
 __all__ = [
@@ -337,10 +336,9 @@ def run_postprocess(
             part = mount_on_face(part, points, sem_label, npcs, rng, config.extent_quantile)
         elif name in config.panel_classes:
             part = snap_to_outline(square_to_face(part, points, rng), points)
-            if name == "slider_drawer":
-                part = widen_to_outline(part, points)
-            part = centre_on_outline(part, points)
-            if name == "slider_drawer" and config.drawer_depth_ratio is not None:
+            drawer = name == "slider_drawer"
+            part = centre_on_outline(part, points, widen=drawer)
+            if drawer and config.drawer_depth_ratio is not None:
                 part = depth_from_body(part, points, config.drawer_depth_ratio)
         parts.append(part)
     aligned = time.perf_counter()
