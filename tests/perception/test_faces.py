@@ -167,6 +167,53 @@ def test_a_line_handles_box_holds_the_span_of_its_bar():
     np.testing.assert_allclose(mounted.extents, size, atol=0.005)
 
 
+def test_a_line_handles_box_leaves_out_the_depth_noise_of_its_side_seen_at_a_slant():
+    """A 2 cm bar seen 45 deg off its face's normal, across the bar: the camera sees its top
+    and the side facing it. The depth noise (2 mm, along the rays) pushes half of that
+    side's points out toward the camera, past the bar; its box still spans the bar."""
+    rng = np.random.default_rng(12)
+    size = np.array([0.16, 0.02, 0.03])
+    a = np.deg2rad(45.0)
+    x, z = np.array([1.0, 0.0, 0.0]), np.array([0.0, -np.sin(a), -np.cos(a)])
+    R = np.stack([x, np.cross(z, x), z], axis=1)  # y = z x x; the camera is on its -y side
+    base = np.array([0.0, 0.0, 0.8])  # the face's point below the bar's middle
+    top = np.column_stack(
+        [rng.uniform(-0.08, 0.08, 150), rng.uniform(-0.01, 0.01, 150), np.full(150, 0.03)]
+    )
+    side = np.column_stack(
+        [rng.uniform(-0.08, 0.08, 200), np.full(200, -0.01), rng.uniform(0.0, 0.03, 200)]
+    )
+    face = np.column_stack([rng.uniform(-0.2, 0.2, (4000, 2)), np.zeros(4000)])
+    face = face[(np.abs(face[:, 0]) > 0.08) | (face[:, 1] < -0.01) | (face[:, 1] > 0.04)]
+    local = np.concatenate([top, side, face])
+    points = local @ R.T + base
+    rays = points / np.linalg.norm(points, axis=1, keepdims=True)
+    points += rays * rng.normal(0.0, 0.002, (len(points), 1))
+    n_part = len(top) + len(side)
+    centre = np.array([0.0, 0.0, size[2] / 2])
+    npcs = np.zeros_like(points)
+    npcs[:n_part] = (local[:n_part] - centre) / np.linalg.norm(size)
+    label = np.r_[np.full(n_part, int(PartClass.line_fixed_handle)), np.full(len(face), 4)]
+    true_t = base + R @ centre
+    part = PartEstimate(
+        class_id=int(PartClass.line_fixed_handle),
+        score=0.5,
+        R=R,
+        t=true_t + 0.005,
+        scale=float(np.linalg.norm(size)),
+        extents=size,
+        point_index=np.arange(n_part),
+    ).with_prior_joint()
+    mounted = mount_on_face(part, points, label, npcs, rng)
+    assert mounted.extents[1] == pytest.approx(size[1], abs=0.002)
+    assert abs((mounted.t - true_t) @ R[:, 1]) < 0.0015
+    # and seen from the other side, the same: the camera's side is the bar's +y side
+    flipped = replace(part, R=R @ np.diag([-1.0, -1.0, 1.0])).with_prior_joint()
+    mounted = mount_on_face(flipped, points, label, npcs, rng)
+    assert mounted.extents[1] == pytest.approx(size[1], abs=0.002)
+    assert abs((mounted.t - true_t) @ R[:, 1]) < 0.0015
+
+
 def _missed(points, n_part, keep, extra_local):
     """Only the part points with ``keep(local)`` labelled as the part, the rest of it as the
     door's, and ``extra_local`` (M,3) points of another protrusion added as the door's."""

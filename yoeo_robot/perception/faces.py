@@ -49,7 +49,18 @@ hundreds of points. For each such part (:func:`mount_on_face`):
   of its points (1-99 % quantiles, as for the panels' outline) and its centre that span's
   middle. The symmetric quantile about the aligned centre had added the centre's error
   twice and the front's depth noise; the box mIoU of line handles on ``synth_v1/val``
-  35.9 -> 52.5 %, of knobs 35.0 -> 39.7 % (README, model card). A knob's front is seen whole
+  35.9 -> 52.5 %, of knobs 35.0 -> 39.7 % (README, model card). Across the bar, though, the
+  camera sees the bar's top and, at a slant, its side that faces the camera; the depth
+  noise, along the rays, pushes half of that side's points out toward the camera, past the
+  bar (a tenth of the points labelled line handle on ``synth_closed/val`` lie more than
+  2 mm outside their true box on that side, 0.3 % on the other). So the span's end on that
+  side is the :data:`NEAR_SIDE_QUANTILE` of its points (in proportion to the view's
+  component across the bar, up to :data:`FULL_SLANT`; :func:`_span_facing`): line handles'
+  mIoU 54.5 -> 60.9 % on ``synth_v1/val`` and 53.6 -> 64.5 % on ``synth_closed/val``, A5
+  and A10 the same. The quantile at once on every slant gave 59.3 / 60.0 / 60.0 / 59.4 %
+  and 60.9 / 62.3 / 63.1 / 63.3 % (0.1 / 0.15 / 0.2 / 0.25), the full quantile from 44 deg
+  61.1 and 64.7 %, and the quantile half the side's share of the points (its height and the
+  bar's width seen at the slant) 58.4 and 62.2 %. A knob's front is seen whole
   too, and is centred on its span the same way. A round part's box is as wide along y as
   along x (their mean). With the points taken in, on ``synth_v1/val`` mIoU 52.55 -> 53.6 %
   (line handles 52.5 -> 54.5 %, knobs 39.7 -> 45.8 %, round handles 69.0 -> 72.9 %), A10
@@ -183,6 +194,15 @@ extent along x or y takes that span as its extent there, up to this many times t
 (beyond it the points hold more than the drawer: a neighbour, a strip of frame)."""
 OUTLINE_QUANTILE = 0.01
 """The span of a panel's points: from this quantile of a coordinate to 1 minus it."""
+NEAR_SIDE_QUANTILE = 0.25
+"""Across a line handle's bar, the span's end on the side that faces the camera is up to this
+quantile of its points (:data:`OUTLINE_QUANTILE` on the other side): the sensor sees that
+side of the bar at a slant, and its depth noise, along the rays, pushes half its points out
+toward the camera, past the bar."""
+FULL_SLANT = 0.5
+"""... the whole of :data:`NEAR_SIDE_QUANTILE` where the unit direction from the camera to
+the bar has at least this component across the bar (30 deg), in proportion below it (seen
+along the face's normal, the side is not seen)."""
 MIN_FACE_POINTS = 20
 STANDOFF_M = 0.005
 """A mounted part's extents are read from its points at least this far off its face [m]."""
@@ -252,6 +272,17 @@ def _in_plane(v: np.ndarray, z: np.ndarray) -> np.ndarray | None:
     v = v - np.dot(v, z) * z
     length = float(np.linalg.norm(v))
     return None if length < 1e-6 else v / length
+
+
+def _span_facing(values: np.ndarray, view: float) -> tuple[float, float]:
+    """The span of ``values`` (a coordinate across a bar) whose end on the camera's side is
+    the quantile :data:`NEAR_SIDE_QUANTILE` scaled by ``|view| / FULL_SLANT`` (at most 1):
+    ``view`` is the component across the bar of the unit direction from the camera to the
+    bar, and the camera's side is the low end when it is positive, the high end otherwise."""
+    far = OUTLINE_QUANTILE
+    near = far + (NEAR_SIDE_QUANTILE - far) * min(1.0, abs(view) / FULL_SLANT)
+    lo, hi = np.quantile(values, [near, 1.0 - far] if view > 0 else [far, 1.0 - near])
+    return float(lo), float(hi)
 
 
 def _reach(start: float, beyond: np.ndarray, gap: float) -> float:
@@ -354,6 +385,9 @@ def mount_on_face(
         # a bar, or a knob's front, is seen whole across the face: its box holds the span of
         # its points
         lo, hi = _span(local[:, :2])
+        if class_id == CLASS_IDS["line_fixed_handle"]:  # the side of the bar seen at a slant
+            view = t / max(float(np.linalg.norm(t)), 1e-9)  # the camera is at the origin
+            lo[1], hi[1] = _span_facing(local[:, 1], float(view @ R[:, 1]))
         shift[:2], half[:2] = (lo + hi) / 2.0, (hi - lo) / 2.0
     if round_part:  # round about z: as wide along y as along x
         half[:2] = float(np.mean(half[:2]))
