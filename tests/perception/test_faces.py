@@ -266,6 +266,26 @@ def test_a_line_handle_takes_in_the_ends_of_its_bar_the_network_missed():
     assert abs((mounted.t - true_t) @ DOOR_R[:, 0]) < 0.004
 
 
+def test_a_long_line_handle_takes_in_its_ends_beyond_the_reach_of_its_labelled_stretch():
+    """The network labelled the middle 12 cm of a 36 cm bar, and the aligned box is that
+    stretch's: the bar's ends, 18 cm from its middle, lie beyond the face's reach about the
+    stretch (6 + 4 cm), and are taken in all the same."""
+    rng = np.random.default_rng(13)
+    size = np.array([0.36, 0.02, 0.03])
+    points, npcs = _scene(rng, size, n_part=1080, n_face=8000)
+    points, label, own = _missed(points, 1080, lambda q: np.abs(q[:, 0]) < 0.06, np.zeros((0, 3)))
+    label[own] = int(PartClass.line_fixed_handle)
+    part = replace(
+        _estimate(PartClass.line_fixed_handle, DOOR_R, size),
+        extents=np.array([0.12, 0.02, 0.03]),
+        point_index=own,
+    )
+    mounted = mount_on_face(part, points, label, npcs, rng)
+    assert mounted.extents[0] == pytest.approx(size[0], abs=0.01)
+    true_t = _on_door(np.array([0.0, 0.0, size[2] / 2]))
+    assert abs((mounted.t - true_t) @ DOOR_R[:, 0]) < 0.005
+
+
 def test_no_face_around_the_part_leaves_it_as_it_was():
     rng = np.random.default_rng(2)
     size = np.array([0.035, 0.035, 0.03])

@@ -220,6 +220,10 @@ within this margin of the box its own such points span, across the face and abov
 BAR_GAP_M = 0.01
 """A line handle's bar takes in the points standing off its face along the bar, beyond its
 own points' span, up to the first gap this long [m]."""
+BAR_REACH_M = 0.1
+"""A line handle's bar takes in points up to this much further from its middle than the
+face's reach: the network may have labelled a short stretch of a long bar, whose aligned
+box then reaches far short of the bar's ends [m]."""
 BAR_BAND_M = 0.005
 """... within the band its own points span across the bar and below their top, widened by
 this margin [m]."""
@@ -344,7 +348,8 @@ def mount_on_face(
     member = np.zeros(len(points), bool)
     member[index] = True
     reach = 0.5 * float(np.max(part.extents)) + FACE_REACH_M
-    near = np.linalg.norm(points - middle, axis=1) < reach
+    distance = np.linalg.norm(points - middle, axis=1)
+    near = distance < reach
     plane = face_plane(points[near & ~member & (sem_label != part.class_id)], rng)
     if plane is None:
         return part
@@ -375,7 +380,10 @@ def mount_on_face(
     if np.count_nonzero(off) >= MIN_STANDOFF_POINTS:
         if round_part and np.count_nonzero(off & near[index]) >= MIN_STANDOFF_POINTS:
             off &= near[index]  # a round part's own points beyond its face's reach are strays
-        others = points[near & ~member]
+        around = near
+        if class_id == CLASS_IDS["line_fixed_handle"]:  # its bar may run on beyond the reach
+            around = distance < reach + BAR_REACH_M
+        others = points[around & ~member]
         others = others[(others - on_face) @ z > STANDOFF_M]
         kept = np.concatenate([own[off], others[_standing_off(class_id, own[off], others, t, R)]])
     local = (kept - t) @ R
