@@ -35,7 +35,12 @@ hundreds of points. For each such part (:func:`mount_on_face`):
   points span, across the face and above its top, and leaves out its own points beyond
   the face's reach (strays of the clustering, which spread a knob's box over 10-20 cm). A
   line handle's bar takes those along the bar, in the band its own points span across it
-  (widened by :data:`BAR_BAND_M`), out to the first gap of :data:`BAR_GAP_M`. On
+  (widened by :data:`BAR_BAND_M`), out to the first gap of :data:`BAR_GAP_M`, from points
+  up to :data:`BAR_REACH_M` further from the part's middle than the face's (the aligned box
+  of a short labelled stretch of a long bar had stopped the bar's growth at the face's
+  reach: on ``synth_v1/val`` line handles' mIoU 60.9 -> 62.8 %, on ``synth_closed/val``
+  64.5 -> 65.2 %, where one oven's bar, 28 cm long, also grew onto 10 cm more and lost its
+  A5; 25 cm took 65.8 % there but lost a match). On
   ``synth_v1/val`` a matched line handle's cluster holds 53 points where the truth has 88
   (medians): its points span 1.7 of the posts' 2.8 cm of height, and a tenth of the boxes
   came out shorter than 0.61 of the bar;
