@@ -269,11 +269,13 @@ def test_a_line_handle_takes_in_the_ends_of_its_bar_the_network_missed():
 def test_a_long_line_handle_takes_in_its_ends_beyond_the_reach_of_its_labelled_stretch():
     """The network labelled the middle 12 cm of a 36 cm bar, and the aligned box is that
     stretch's: the bar's ends, 18 cm from its middle, lie beyond the face's reach about the
-    stretch (6 + 4 cm), and are taken in all the same."""
+    stretch (6 + 4 cm), and are taken in all the same. The stretch is sparse: between its
+    span's end (a quantile) and its last point lies more than the 1 cm gap that ends a bar,
+    which its own points bridge."""
     rng = np.random.default_rng(13)
     size = np.array([0.36, 0.02, 0.03])
-    points, npcs = _scene(rng, size, n_part=1080, n_face=8000)
-    points, label, own = _missed(points, 1080, lambda q: np.abs(q[:, 0]) < 0.06, np.zeros((0, 3)))
+    points, npcs = _scene(rng, size, n_part=540, n_face=8000)
+    points, label, own = _missed(points, 540, lambda q: np.abs(q[:, 0]) < 0.06, np.zeros((0, 3)))
     label[own] = int(PartClass.line_fixed_handle)
     part = replace(
         _estimate(PartClass.line_fixed_handle, DOOR_R, size),

@@ -40,7 +40,10 @@ hundreds of points. For each such part (:func:`mount_on_face`):
   of a short labelled stretch of a long bar had stopped the bar's growth at the face's
   reach: on ``synth_v1/val`` line handles' mIoU 60.9 -> 62.8 %, on ``synth_closed/val``
   64.5 -> 65.2 %, where one oven's bar, 28 cm long, also grew onto 10 cm more and lost its
-  A5; 25 cm took 65.8 % there but lost a match). On
+  A5; 25 cm took 65.8 % there but lost a match). The walk along the bar steps over its own
+  points too: the span it starts from ends at quantiles, and its own points beyond them had
+  read as a gap (``synth_closed/val`` line handles 65.2 -> 65.4 %, ``synth_v1/val`` the same
+  figures). On
   ``synth_v1/val`` a matched line handle's cluster holds 53 points where the truth has 88
   (medians): its points span 1.7 of the posts' 2.8 cm of height, and a tenth of the boxes
   came out shorter than 0.61 of the bar;
@@ -323,7 +326,10 @@ def _standing_off(
         lo, hi = _span(own)
         band = (local[:, 1] >= lo[1] - BAR_BAND_M) & (local[:, 1] <= hi[1] + BAR_BAND_M)
         band &= local[:, 2] <= hi[2] + BAR_BAND_M
-        a, b = _grow_interval(local[band, 0], float(lo[0]), float(hi[0]), BAR_GAP_M)
+        # the walk along the bar steps over its own points too: its span's ends are
+        # quantiles, and its own points beyond them would read as a gap
+        along = np.concatenate([local[band, 0], own[:, 0]])
+        a, b = _grow_interval(along, float(lo[0]), float(hi[0]), BAR_GAP_M)
         return band & (local[:, 0] >= a) & (local[:, 0] <= b)
     if SYMMETRY.get(class_id) == "zinf":
         lo, hi = own.min(axis=0), own.max(axis=0)
