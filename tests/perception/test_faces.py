@@ -14,7 +14,6 @@ from yoeo_robot.perception.faces import (
     centre_on_outline,
     depth_from_body,
     face_normal,
-    front_on_points,
     mount_on_face,
     snap_to_outline,
     square_to_face,
@@ -425,31 +424,6 @@ def test_a_drawers_depth_joins_the_bodys_extent_behind_its_front():
     # only the drawer's front is seen, with 2 cm of frame behind it: no change
     frame = _on_door(np.column_stack([np.full(50, 0.21), np.zeros(50), np.linspace(-0.02, 0, 50)]))
     assert depth_from_body(part, np.concatenate([points[:400], frame])) is part
-
-
-def test_a_drawers_front_holds_its_front_faces_points():
-    """The alignment put a drawer's front 2 cm behind the face its points show: the front
-    moves out onto them and the back stays. A front within the 5 mm margin of its points is
-    left as it is."""
-    rng = np.random.default_rng(14)
-    face = np.column_stack([(rng.random((500, 2)) - 0.5) * [0.4, 0.15], np.zeros(500)])
-    points = _on_door(face + rng.normal(0.0, 0.001, face.shape))
-    part = PartEstimate(
-        class_id=int(PartClass.slider_drawer),
-        score=0.5,
-        R=DOOR_R,
-        t=_on_door(np.array([0.0, 0.0, -0.22])),  # its front at z = -0.02
-        scale=0.5,
-        extents=np.array([0.4, 0.15, 0.4]),
-        point_index=np.arange(500),
-    ).with_prior_joint()
-    out = front_on_points(part, points)
-    z = lambda p, side: float(p.t @ p.R[:, 2]) + side * p.extents[2] / 2  # noqa: E731
-    assert z(out, 1) == pytest.approx(float(DOOR_T @ DOOR_R[:, 2]), abs=0.002)
-    assert z(out, -1) == pytest.approx(z(part, -1), abs=1e-9)
-    np.testing.assert_allclose(out.extents[:2], part.extents[:2])
-    near = replace(part, t=_on_door(np.array([0.0, 0.0, -0.203]))).with_prior_joint()
-    assert front_on_points(near, points) is near
 
 
 def test_a_drawer_narrower_than_its_points_takes_their_span():

@@ -105,13 +105,6 @@ their points spanned 0.92 of it (medians). Drawers' mIoU 50.2 -> 51.9 % there, 4
 cap took the two splits' drawers 48.2 -> 50.0 % and 46.2 -> 47.7 %, no cap 48.2 -> 51.0 %
 and 46.2 -> 46.5 %; doors and lids widened too cost ``synth_v1/val`` A5 37.5 -> 36.8 %.
 
-**A drawer's front** (:func:`front_on_points`): a box holds its own front face, so where
-the :data:`DRAWER_FRONT_QUANTILE` of a drawer's points' height along z stands more than
-:data:`FRONT_MARGIN_M` beyond the box's front, the front moves out to it, the back staying
-(before the depth step, which keeps the front): on ``synth_v1/val`` drawers' mIoU 51.9 ->
-53.2 %, on ``synth_closed/val`` 49.4 -> 49.9 %, the same drawers matched; the 0.95 quantile
-lost a drawer from the matches on ``synth_v1/val``.
-
 **A drawer's depth** (:func:`depth_from_body`): the camera sees a drawer's front and little
 else of it, so its depth comes from the NPCS alone, and on the validation splits that was
 9 / 12 cm off (medians; ``synth_v1`` / ``synth_closed``). But the object's points reach
@@ -177,7 +170,6 @@ __all__ = [
     "depth_from_body",
     "face_normal",
     "face_plane",
-    "front_on_points",
     "mount_on_face",
     "snap_to_outline",
     "square_to_face",
@@ -243,11 +235,6 @@ box then reaches far short of the bar's ends [m]."""
 BAR_BAND_M = 0.005
 """... within the band its own points span across the bar and below their top, widened by
 this margin [m]."""
-DRAWER_FRONT_QUANTILE = 0.9
-"""A drawer's front lies at least as far out as this quantile of its own points' height along
-its z (:func:`front_on_points`)."""
-FRONT_MARGIN_M = 0.005
-"""... where that quantile stands more than this beyond the box's front [m]."""
 DRAWER_DEPTH_RATIO = 0.74
 """A drawer's depth over the object's extent behind the drawer's front: the median over the
 drawers matched on every eighth view of ``synth_v1/train`` (50 drawers; 0.53-0.92 on the
@@ -502,23 +489,6 @@ def centre_on_outline(part: PartEstimate, points: np.ndarray, widen: bool = Fals
         return part
     extents = np.concatenate([np.where(wide, span, flat), extents[2:]])
     return replace(part, t=t + R[:, :2] @ shift, extents=extents).with_prior_joint()
-
-
-def front_on_points(part: PartEstimate, points: np.ndarray) -> PartEstimate:
-    """``part`` (a drawer) with its front moved out to the :data:`DRAWER_FRONT_QUANTILE` of its
-    own points' height along its z, where that stands more than :data:`FRONT_MARGIN_M` beyond
-    the box's front (module docstring); its back stays. Unchanged otherwise."""
-    index = np.asarray(part.point_index)
-    if len(index) < MIN_FACE_POINTS:
-        return part
-    R, t = np.asarray(part.R), np.asarray(part.t)
-    extents = np.asarray(part.extents, dtype=float).copy()
-    top = float(np.quantile((points[index] - t) @ R[:, 2], DRAWER_FRONT_QUANTILE))
-    front = extents[2] / 2.0  # the front face is at z = +ez/2 (spec)
-    if top <= front + FRONT_MARGIN_M:
-        return part
-    extents[2] = top + front  # from the back, at -ez/2, to the points' front
-    return replace(part, t=t + R[:, 2] * (top - front) / 2.0, extents=extents).with_prior_joint()
 
 
 def depth_from_body(

@@ -42,7 +42,6 @@ from yoeo_robot.perception.faces import (
     PANEL_CLASSES,
     centre_on_outline,
     depth_from_body,
-    front_on_points,
     mount_on_face,
     snap_to_outline,
     square_to_face,
@@ -339,8 +338,6 @@ def run_postprocess(
             part = snap_to_outline(square_to_face(part, points, rng), points)
             drawer = name == "slider_drawer"
             part = centre_on_outline(part, points, widen=drawer)
-            if drawer:
-                part = front_on_points(part, points)
             if drawer and config.drawer_depth_ratio is not None:
                 part = depth_from_body(part, points, config.drawer_depth_ratio)
         parts.append(part)
