@@ -354,6 +354,9 @@ def mount_on_face(
     index = np.asarray(part.point_index)
     if len(index) < 3:
         return part
+    class_id = int(part.class_id)
+    line_handle = class_id == CLASS_IDS["line_fixed_handle"]
+    round_part = SYMMETRY.get(class_id) == "zinf"
     own = points[index]
     middle = np.median(own, axis=0)
     member = np.zeros(len(points), bool)
@@ -367,7 +370,7 @@ def mount_on_face(
     z, on_face = plane
     x = _in_plane(np.asarray(part.R)[:, 0], z)
     along_bar = False
-    if int(part.class_id) == CLASS_IDS["line_fixed_handle"]:
+    if line_handle:
         flat = own - own.mean(axis=0)
         flat -= np.outer(flat @ z, z)
         bar = _in_plane(np.linalg.eigh(np.cov(flat.T))[1][:, 2], z)
@@ -384,15 +387,13 @@ def mount_on_face(
     # the extents from the points standing off the face: the face's own points that the
     # clustering took in would widen the box across it; and those it missed, which stand
     # off the face beside the part, are taken in
-    class_id = int(part.class_id)
-    round_part = SYMMETRY.get(class_id) == "zinf"
     off = (own - on_face) @ z > STANDOFF_M
     kept = own
     if np.count_nonzero(off) >= MIN_STANDOFF_POINTS:
         if round_part and np.count_nonzero(off & near[index]) >= MIN_STANDOFF_POINTS:
             off &= near[index]  # a round part's own points beyond its face's reach are strays
         around = near
-        if class_id == CLASS_IDS["line_fixed_handle"]:  # its bar may run on beyond the reach
+        if line_handle:  # its bar may run on beyond the reach
             around = distance < reach + BAR_REACH_M
         others = points[around & ~member]
         others = others[(others - on_face) @ z > STANDOFF_M]
@@ -400,11 +401,11 @@ def mount_on_face(
     local = (kept - t) @ R
     half = box_half_extents(local, extent_quantile)
     shift = np.zeros(3)
-    if class_id in (CLASS_IDS["line_fixed_handle"], CLASS_IDS["hinge_knob"]):
+    if line_handle or class_id == CLASS_IDS["hinge_knob"]:
         # a bar, or a knob's front, is seen whole across the face: its box holds the span of
         # its points
         lo, hi = _span(local[:, :2])
-        if class_id == CLASS_IDS["line_fixed_handle"]:  # the side of the bar seen at a slant
+        if line_handle:  # the side of the bar seen at a slant
             view = t / max(float(np.linalg.norm(t)), 1e-9)  # the camera is at the origin
             lo[1], hi[1] = _span_facing(local[:, 1], float(view @ R[:, 1]))
         shift[:2], half[:2] = (lo + hi) / 2.0, (hi - lo) / 2.0
