@@ -10,15 +10,18 @@ import pytest
 from yoeo_robot.geometry import rotation_about
 from yoeo_robot.parts import PartClass, PartEstimate
 from yoeo_robot.perception.faces import (
+    DISK_SPAN_FRACTION,
     DRAWER_DEPTH_RATIO,
     centre_on_outline,
     depth_from_body,
+    disk_span_fraction,
     face_normal,
     mount_on_face,
     snap_to_outline,
+    split_on_face,
     square_to_face,
 )
-from yoeo_robot.perception.postprocess import PostprocessConfig
+from yoeo_robot.perception.postprocess import PostprocessConfig, run_postprocess
 
 # a door 1 m in front of the camera, turned 30 deg about the vertical; its outward normal
 # points back toward the camera
@@ -164,7 +167,10 @@ def test_a_line_handles_box_holds_the_span_of_its_bar():
     along = (mounted.t - true_t) @ DOOR_R[:, 0]
     across = (mounted.t - true_t) @ DOOR_R[:, 1]
     assert abs(along) < 0.004 and abs(across) < 0.003
-    np.testing.assert_allclose(mounted.extents, size, atol=0.005)
+    np.testing.assert_allclose(mounted.extents[1:], size[1:], atol=0.005)
+    # a third of this bar's points lie on its two ends, so its span, grown as for points
+    # spread evenly along it (by 1 / 0.98), comes out 4 % long
+    assert mounted.extents[0] == pytest.approx(size[0] / 0.98, abs=0.004)
 
 
 def test_a_line_handles_box_leaves_out_the_depth_noise_of_its_side_seen_at_a_slant():
@@ -241,10 +247,108 @@ def test_a_knob_takes_in_the_points_of_it_the_network_missed():
     label[own] = int(PartClass.hinge_knob)
     part = replace(_estimate(PartClass.hinge_knob, DOOR_R, size), point_index=own)
     mounted = mount_on_face(part, points, label, npcs, rng)
-    assert mounted.extents[0] == pytest.approx(size[0], abs=0.004)
+    # its points span it whole (a third of them on its sides along x), and the box grows
+    # that span as for a round face's (a disk's 1-99 % span is 0.934 of its width)
+    assert mounted.extents[0] == pytest.approx(size[0] / DISK_SPAN_FRACTION, abs=0.004)
     assert mounted.extents[1] == pytest.approx(mounted.extents[0], abs=1e-12)
     true_t = _on_door(np.array([0.0, 0.0, size[2] / 2]))
     assert np.linalg.norm((mounted.t - true_t) @ DOOR_R[:, :2]) < 0.003
+
+
+def _knob_row(rng, xs, radius=0.015, height=0.025, n_knob=80, noise=0.001, side=1 / 3):
+    """Knobs (cylinders on the door, axes along its normal; ``side`` of their points on the
+    side wall) at ``xs`` along the door's x, on a door sampled as densely; returns the
+    points, the knobs' labels (ids 1, 2, ... by x; 0 for the door) and their true centres
+    (camera frame)."""
+    n_face = 12000
+    face = np.column_stack([rng.uniform(-0.2, 0.2, (n_face, 2)), np.zeros(n_face)])
+    local, which = [face], [np.zeros(n_face, int)]
+    for k, x in enumerate(xs, start=1):
+        angle = rng.uniform(0.0, 2.0 * np.pi, n_knob)
+        r = radius * np.sqrt(rng.random(n_knob))
+        cap = np.column_stack([x + r * np.cos(angle), r * np.sin(angle), np.full(n_knob, height)])
+        wall = int(n_knob * side)  # on its side wall, seen at the view's slant
+        cap[:wall, :2] = np.column_stack([np.cos(angle[:wall]), np.sin(angle[:wall])]) * radius
+        cap[:wall, 0] += x
+        cap[:wall, 2] = rng.uniform(0.0, height, wall)
+        local.append(cap)
+        which.append(np.full(n_knob, k))
+        face = face[np.hypot(face[:, 0] - x, face[:, 1]) > radius]  # hidden under it
+    local[0] = face
+    which[0] = np.zeros(len(face), int)
+    local, which = np.concatenate(local), np.concatenate(which)
+    points = _on_door(local) + rng.normal(0.0, noise, local.shape)
+    centres = [_on_door(np.array([x, 0.0, height / 2])) for x in xs]
+    return points, which, centres
+
+
+def _knob_part(points, own, size):
+    centre = points[own].mean(axis=0)
+    return PartEstimate(
+        class_id=int(PartClass.hinge_knob),
+        score=0.5,
+        R=DOOR_R,
+        t=centre,
+        scale=float(np.linalg.norm(size)),
+        extents=np.asarray(size, float),
+        point_index=own,
+    ).with_prior_joint()
+
+
+def test_a_row_of_knobs_clustered_as_one_splits_into_one_part_each():
+    """Three 3 cm knobs 6 cm apart (3 cm between them), clustered as one part with some
+    door points between them: one part per knob, each centred on it and as wide as it."""
+    rng = np.random.default_rng(11)
+    points, which, centres = _knob_row(rng, [-0.06, 0.0, 0.06])
+    label = np.where(which > 0, int(PartClass.hinge_knob), 4)
+    between = np.flatnonzero((which == 0) & (np.abs(((points - DOOR_T) @ DOOR_R)[:, 1]) < 0.01))
+    own = np.sort(
+        np.concatenate(
+            [
+                np.flatnonzero(which > 0),
+                between[np.abs(((points[between] - DOOR_T) @ DOOR_R)[:, 0]) < 0.06],
+            ]
+        )
+    )
+    label[own] = int(PartClass.hinge_knob)
+    npcs = np.zeros_like(points)
+    part = _knob_part(points, own, [0.15, 0.03, 0.025])
+    pieces = split_on_face(part, points, label, rng)
+    assert len(pieces) == 3
+    mounted = [mount_on_face(p, points, label, npcs, rng) for p in pieces]
+    found = sorted(mounted, key=lambda p: float((p.t - DOOR_T) @ DOOR_R[:, 0]))
+    for piece, centre in zip(found, centres, strict=True):
+        assert piece.class_id == part.class_id and piece.score == part.score
+        assert np.linalg.norm(piece.t - centre) < 0.003
+        assert piece.extents[0] == pytest.approx(0.03, abs=0.004)
+        assert piece.extents[2] == pytest.approx(0.025, abs=0.004)
+    # every point of the part goes to one piece
+    assert sorted(np.concatenate([p.point_index for p in pieces]).tolist()) == own.tolist()
+
+
+def test_one_knob_is_not_split():
+    rng = np.random.default_rng(12)
+    points, which, _ = _knob_row(rng, [0.0], radius=0.028)
+    label = np.where(which > 0, int(PartClass.hinge_knob), 4)
+    part = _knob_part(points, np.flatnonzero(which > 0), [0.056, 0.056, 0.025])
+    assert split_on_face(part, points, label, rng) == [part]
+
+
+def test_the_postprocessing_splits_a_row_of_knobs_unless_told_not_to():
+    """The network's votes of three knobs all at the middle one: one cluster, three parts."""
+    rng = np.random.default_rng(13)
+    points, which, centres = _knob_row(rng, [-0.06, 0.0, 0.06])
+    label = np.where(which > 0, int(PartClass.hinge_knob), 0)
+    offsets = np.where(which[:, None] > 0, centres[1] - points, 0.0)
+    size = np.array([0.15, 0.03, 0.025])
+    npcs = ((points - centres[1]) @ DOOR_R) / np.linalg.norm(size)
+    score = np.ones(len(points))
+    parts = run_postprocess(points, label, score, offsets, npcs).parts
+    assert len(parts) == 3
+    found = sorted(float((p.t - DOOR_T) @ DOOR_R[:, 0]) for p in parts)
+    np.testing.assert_allclose(found, [-0.06, 0.0, 0.06], atol=0.003)
+    one = run_postprocess(points, label, score, offsets, npcs, PostprocessConfig(split_classes=[]))
+    assert len(one.parts) == 1
 
 
 def test_a_line_handle_takes_in_the_ends_of_its_bar_the_network_missed():
@@ -261,7 +365,7 @@ def test_a_line_handle_takes_in_the_ends_of_its_bar_the_network_missed():
     label[own] = int(PartClass.line_fixed_handle)
     part = replace(_estimate(PartClass.line_fixed_handle, DOOR_R, size), point_index=own)
     mounted = mount_on_face(part, points, label, npcs, rng)
-    assert mounted.extents[0] == pytest.approx(size[0], abs=0.006)
+    assert mounted.extents[0] == pytest.approx(size[0] / 0.98, abs=0.006)  # as above
     true_t = _on_door(np.array([0.0, 0.0, size[2] / 2]))
     assert abs((mounted.t - true_t) @ DOOR_R[:, 0]) < 0.004
 
@@ -283,7 +387,7 @@ def test_a_long_line_handle_takes_in_its_ends_beyond_the_reach_of_its_labelled_s
         point_index=own,
     )
     mounted = mount_on_face(part, points, label, npcs, rng)
-    assert mounted.extents[0] == pytest.approx(size[0], abs=0.01)
+    assert mounted.extents[0] == pytest.approx(size[0] / 0.98, abs=0.01)  # as above
     true_t = _on_door(np.array([0.0, 0.0, size[2] / 2]))
     assert abs((mounted.t - true_t) @ DOOR_R[:, 0]) < 0.005
 
@@ -304,8 +408,11 @@ def test_no_face_around_the_part_leaves_it_as_it_was():
 def test_face_classes_are_configurable_and_checked():
     assert "hinge_knob" in PostprocessConfig().face_classes
     assert PostprocessConfig(face_classes=[]).face_classes == []
+    assert PostprocessConfig().split_classes == ["hinge_knob"]
     with pytest.raises(ValueError, match="unknown part class"):
         PostprocessConfig(face_classes=["knobs"])
+    with pytest.raises(ValueError, match="unknown part class"):
+        PostprocessConfig(split_classes=["knobs"])
 
 
 @pytest.mark.parametrize(("tilt_deg", "turned"), [(12.0, True), (45.0, False)])
@@ -451,3 +558,25 @@ def test_a_drawer_narrower_than_its_points_takes_their_span():
     np.testing.assert_allclose(out.R, part.R)
     narrow = replace(part, extents=np.array([0.4, 0.08, 0.3]))  # 0.147 / 0.08 > 1.6
     assert centre_on_outline(narrow, points, widen=True) is narrow
+
+
+def test_a_disks_quantile_span_is_the_fraction_of_its_width():
+    rng = np.random.default_rng(14)
+    angle = rng.uniform(0.0, 2.0 * np.pi, 400000)
+    x = np.sqrt(rng.random(400000)) * np.cos(angle)  # over the unit disk
+    for q in (0.01, 0.05):
+        span = np.diff(np.quantile(x, [q, 1.0 - q]))[0] / 2.0
+        assert disk_span_fraction(q) == pytest.approx(span, abs=0.003)
+    assert DISK_SPAN_FRACTION == pytest.approx(0.934, abs=0.001)
+
+
+def test_a_knobs_box_is_as_wide_as_the_knob_not_its_points_span():
+    """A 5 cm knob's front seen head-on (its side wall unseen): its points' 1-99 % span
+    is 4.67 cm."""
+    rng = np.random.default_rng(15)
+    points, which, _ = _knob_row(rng, [0.0], radius=0.025, n_knob=400, side=0.0)
+    label = np.where(which > 0, int(PartClass.hinge_knob), 4)
+    part = _knob_part(points, np.flatnonzero(which > 0), [0.05, 0.05, 0.025])
+    mounted = mount_on_face(part, points, label, np.zeros_like(points), rng)
+    assert mounted.extents[0] == pytest.approx(0.05, abs=0.0015)
+    assert mounted.extents[1] == mounted.extents[0]

@@ -77,6 +77,32 @@ hundreds of points. For each such part (:func:`mount_on_face`):
   a 1.5 cm margin for round parts, 2 cm gaps along a bar, or a 1 cm margin across it were
   each worse.
 
+Spans between quantiles fall short of a part's edges. A line handle's span along its bar,
+from the :data:`OUTLINE_QUANTILE` to 1 minus it, is grown by 1 / (1 - 2 q), the length of
+points spread evenly along it; a knob's span in the face's plane by 1 /
+:data:`DISK_SPAN_FRACTION` (:func:`disk_span_fraction`: 0.934 for points spread evenly over
+a round face). Knobs' boxes had come out 14 % narrower than the truth (median, every second
+view of ``synth_v1/val``); on ``synth_v1/val`` / ``synth_closed/val``, before the split
+below, knobs' mIoU 45.8 -> 49.2 % / 54.7 -> 57.7 % (one knob lost its match on the first),
+line handles' 62.8 -> 63.0 % / 65.4 -> 65.9 %.
+
+**A row of knobs clustered as one** (:func:`split_on_face`, :data:`PostprocessConfig`'s
+``split_classes``): an appliance's knobs stand 1-3 cm apart, and their votes spread as far
+(the offsets of one oven's merged knobs ran over 9 cm), so one cluster took in two or three
+of them and its box spread over them (on every second view of ``synth_v1/val`` five of 32
+matched knobs were 1.4-2.9 times as wide as the truth, at IoU 0.11-0.27). A knob is one
+blob standing off its face: the part's points more than :data:`STANDOFF_M` off the face,
+seen in the face's plane and chained within :data:`SPLIT_LINK_M`, make blobs; each of at
+least :data:`MIN_STANDOFF_POINTS` points becomes a part (the part's class, score, rotation
+and scale; the part's points nearest that blob; centred on it), and each then stands on
+its face as above. On ``synth_v1/val`` / ``synth_closed/val`` with the spans grown: A10
+44.88 -> 46.68 % / 33.79 -> 35.99 % (knobs 44.4 -> 60.7 % / 50.3 -> 63.4 %), A5 37.53 ->
+39.24 % / 28.37 -> 30.57 %, recall 45.75 -> 47.80 % / 41.34 -> 44.29 %, precision 74.01 ->
+74.84 % / 77.78 -> 78.59 %; mIoU 55.53 -> 56.17 % / 57.45 -> 58.27 % by the split alone (its
+new matches lie below the mean), 56.65 % / 59.57 % with the spans grown (knobs 45.8 -> 55.6 %
+/ 54.7 -> 61.4 %). Links of 1.2 / 1.6 / 2 / 2.5 / 3 cm gave A10 46.40 / 46.59 / 46.68 / 46.49
+/ 46.11 % and 35.60 / 35.79 / 35.99 / 35.32 / 35.03 % (without the spans grown).
+
 The part keeps its pose when the face shows fewer than :data:`MIN_FACE_POINTS` points or
 its plane fewer than :data:`MIN_PLANE_INLIERS` inliers.
 
@@ -145,11 +171,12 @@ import numpy as np
 
 from yoeo_robot.geometry import box_half_extents, dominant_plane
 from yoeo_robot.parts import CLASS_IDS, SYMMETRY, PartEstimate
-from yoeo_robot.segmentation.cluster import min_area_rectangle
+from yoeo_robot.segmentation.cluster import euclidean_clusters, min_area_rectangle
 
 __all__ = [
     "BAR_GAP_M",
     "BODY_QUANTILE",
+    "DISK_SPAN_FRACTION",
     "DRAWER_DEPTH_RATIO",
     "FACE_CLASSES",
     "FACE_REACH_M",
@@ -168,10 +195,12 @@ __all__ = [
     "PLANE_TOLERANCE_M",
     "centre_on_outline",
     "depth_from_body",
+    "disk_span_fraction",
     "face_normal",
     "face_plane",
     "mount_on_face",
     "snap_to_outline",
+    "split_on_face",
     "square_to_face",
 ]
 
@@ -202,6 +231,23 @@ extent along x or y takes that span as its extent there, up to this many times t
 (beyond it the points hold more than the drawer: a neighbour, a strip of frame)."""
 OUTLINE_QUANTILE = 0.01
 """The span of a panel's points: from this quantile of a coordinate to 1 minus it."""
+
+
+def disk_span_fraction(q: float) -> float:
+    """The span between the ``q`` and ``1 - q`` quantiles of one coordinate of points spread
+    evenly over a disk, as a fraction of its diameter (bisection on the disk's area beyond a
+    chord: 0.934 for q = 0.01)."""
+    lo, hi = 0.0, 1.0
+    for _ in range(60):
+        u = (lo + hi) / 2.0
+        beyond = 0.5 - (u * np.sqrt(1.0 - u * u) + np.arcsin(u)) / np.pi  # of the area
+        lo, hi = (u, hi) if beyond > q else (lo, u)
+    return (lo + hi) / 2.0
+
+
+DISK_SPAN_FRACTION = disk_span_fraction(OUTLINE_QUANTILE)
+"""A knob's span across its face (:data:`OUTLINE_QUANTILE` on either side) as a fraction
+of its width: its box is the span divided by this."""
 NEAR_SIDE_QUANTILE = 0.25
 """Across a line handle's bar, the span's end on the side that faces the camera is up to this
 quantile of its points (:data:`OUTLINE_QUANTILE` on the other side): the sensor sees that
@@ -215,6 +261,9 @@ MIN_FACE_POINTS = 20
 STANDOFF_M = 0.005
 """A mounted part's extents are read from its points at least this far off its face [m]."""
 MIN_STANDOFF_POINTS = 5
+SPLIT_LINK_M = 0.02
+"""A knob's points standing off its face that lie within this distance of each other (in
+the face's plane, chained) are one knob's (:func:`split_on_face`)."""
 MAX_BACK_GAP_M = 0.03
 """The face's plane is a mounted part's back only when it lies at most this far behind the
 back of the box its points span about the centre [m]."""
@@ -339,6 +388,56 @@ def _standing_off(
     return np.zeros(len(others), bool)
 
 
+def _face_around(
+    part: PartEstimate, points: np.ndarray, sem_label: np.ndarray, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float] | None:
+    """The face a mounted part stands on (module docstring): its outward normal, a point on
+    it, which points are the part's own, every point's distance from the part's median point
+    and the face's reach; None when no plane is found there."""
+    index = np.asarray(part.point_index)
+    member = np.zeros(len(points), bool)
+    member[index] = True
+    reach = 0.5 * float(np.max(part.extents)) + FACE_REACH_M
+    distance = np.linalg.norm(points - np.median(points[index], axis=0), axis=1)
+    near = distance < reach
+    plane = face_plane(points[near & ~member & (sem_label != part.class_id)], rng)
+    if plane is None:
+        return None
+    return plane[0], plane[1], member, distance, reach
+
+
+def split_on_face(
+    part: PartEstimate, points: np.ndarray, sem_label: np.ndarray, rng: np.random.Generator
+) -> list[PartEstimate]:
+    """``part`` (a knob) split into one part per blob of its points standing off its face,
+    or ``[part]`` (module docstring). Each piece keeps the part's class, score, rotation and
+    scale, takes the points nearest its blob in the face's plane and is centred on the blob;
+    :func:`mount_on_face` then reads its box."""
+    index = np.asarray(part.point_index)
+    if len(index) < 2 * MIN_STANDOFF_POINTS:
+        return [part]
+    face = _face_around(part, points, sem_label, rng)
+    if face is None:
+        return [part]
+    z, on_face = face[0], face[1]
+    own = points[index]
+    height = (own - on_face) @ z
+    flat = own - np.outer(height, z)  # in the face's plane
+    off = np.flatnonzero(height > STANDOFF_M)
+    blob = euclidean_clusters(
+        flat[off], radius_m=SPLIT_LINK_M, voxel_m=0.0, min_points=MIN_STANDOFF_POINTS
+    )
+    count = int(blob.max(initial=-1)) + 1  # blobs 0, 1, ... largest first; -1: too small
+    if count < 2:
+        return [part]
+    centres = np.stack([flat[off[blob == k]].mean(axis=0) for k in range(count)])
+    nearest = np.argmin(np.linalg.norm(flat[:, None, :] - centres[None], axis=2), axis=1)
+    return [
+        replace(part, t=own[off[blob == k]].mean(axis=0), point_index=index[nearest == k])
+        for k in range(count)
+    ]
+
+
 def mount_on_face(
     part: PartEstimate,
     points: np.ndarray,
@@ -358,16 +457,11 @@ def mount_on_face(
     line_handle = class_id == CLASS_IDS["line_fixed_handle"]
     round_part = SYMMETRY.get(class_id) == "zinf"
     own = points[index]
-    middle = np.median(own, axis=0)
-    member = np.zeros(len(points), bool)
-    member[index] = True
-    reach = 0.5 * float(np.max(part.extents)) + FACE_REACH_M
-    distance = np.linalg.norm(points - middle, axis=1)
-    near = distance < reach
-    plane = face_plane(points[near & ~member & (sem_label != part.class_id)], rng)
-    if plane is None:
+    face = _face_around(part, points, sem_label, rng)
+    if face is None:
         return part
-    z, on_face = plane
+    z, on_face, member, distance, reach = face
+    near = distance < reach
     x = _in_plane(np.asarray(part.R)[:, 0], z)
     along_bar = False
     if line_handle:
@@ -409,6 +503,12 @@ def mount_on_face(
             view = t / max(float(np.linalg.norm(t)), 1e-9)  # the camera is at the origin
             lo[1], hi[1] = _span_facing(local[:, 1], float(view @ R[:, 1]))
         shift[:2], half[:2] = (lo + hi) / 2.0, (hi - lo) / 2.0
+        # a span between quantiles falls short of the part's edges: points spread evenly
+        # along a bar span 1 - 2q of it, over a round face DISK_SPAN_FRACTION of its width
+        if line_handle:
+            half[0] /= 1.0 - 2.0 * OUTLINE_QUANTILE
+        else:
+            half[:2] /= DISK_SPAN_FRACTION
     if round_part:  # round about z: as wide along y as along x
         half[:2] = float(np.mean(half[:2]))
     # the box stands on the face: its back on the face's plane, its front at the points'

@@ -44,6 +44,7 @@ from yoeo_robot.perception.faces import (
     depth_from_body,
     mount_on_face,
     snap_to_outline,
+    split_on_face,
     square_to_face,
 )
 
@@ -145,6 +146,13 @@ class PostprocessConfig(StrictModel):
         description="Classes whose z axis, centre and extents are re-read from the face they "
         "stand on (yoeo_robot.perception.faces); [] keeps the alignment's pose.",
     )
+    split_classes: list[str] = Field(
+        default_factory=lambda: ["hinge_knob"],
+        description="Classes whose instance is split into one part per blob of its points "
+        "standing off the face it is mounted on (a row of knobs clustered as one; "
+        "yoeo_robot.perception.faces.split_on_face), before their box is read from that "
+        "face; [] splits none.",
+    )
     panel_classes: list[str] = Field(
         default_factory=lambda: list(PANEL_CLASSES),
         description="Classes whose z axis is turned onto the normal of their own main face, "
@@ -161,7 +169,7 @@ class PostprocessConfig(StrictModel):
     )
     seed: int = Field(default=0, description="Seed of the RANSAC sampling (deterministic).")
 
-    @field_validator("classes", "face_classes", "panel_classes")
+    @field_validator("classes", "face_classes", "split_classes", "panel_classes")
     @classmethod
     def _known_classes(cls, value):
         unknown = sorted(set(value) - set(DEFAULT_CLASS_PARAMS))
@@ -331,10 +339,20 @@ def run_postprocess(
             point_index=idx,
         )
         part = part.with_prior_joint()
-        rng = np.random.default_rng([config.seed, number])
         if name in config.face_classes:
-            part = mount_on_face(part, points, sem_label, npcs, rng, config.extent_quantile)
-        elif name in config.panel_classes:
+            pieces = [part]
+            if name in config.split_classes:
+                pieces = split_on_face(
+                    part, points, sem_label, np.random.default_rng([config.seed, number, 1])
+                )
+            for piece in pieces:
+                rng = np.random.default_rng([config.seed, number])
+                parts.append(
+                    mount_on_face(piece, points, sem_label, npcs, rng, config.extent_quantile)
+                )
+            continue
+        if name in config.panel_classes:
+            rng = np.random.default_rng([config.seed, number])
             part = snap_to_outline(square_to_face(part, points, rng), points)
             drawer = name == "slider_drawer"
             part = centre_on_outline(part, points, widen=drawer)
