@@ -86,22 +86,23 @@ view of ``synth_v1/val``); on ``synth_v1/val`` / ``synth_closed/val``, before th
 below, knobs' mIoU 45.8 -> 49.2 % / 54.7 -> 57.7 % (one knob lost its match on the first),
 line handles' 62.8 -> 63.0 % / 65.4 -> 65.9 %.
 
-**A row of knobs clustered as one** (:func:`split_on_face`, :data:`PostprocessConfig`'s
-``split_classes``): an appliance's knobs stand 1-3 cm apart, and their votes spread as far
-(the offsets of one oven's merged knobs ran over 9 cm), so one cluster took in two or three
-of them and its box spread over them (on every second view of ``synth_v1/val`` five of 32
-matched knobs were 1.4-2.9 times as wide as the truth, at IoU 0.11-0.27). A knob is one
-blob standing off its face: the part's points more than :data:`STANDOFF_M` off the face,
-seen in the face's plane and chained within :data:`SPLIT_LINK_M`, make blobs; each of at
-least :data:`MIN_STANDOFF_POINTS` points becomes a part (the part's class, score, rotation
-and scale; the part's points nearest that blob; centred on it), and each then stands on
-its face as above. On ``synth_v1/val`` / ``synth_closed/val`` with the spans grown: A10
-44.88 -> 46.68 % / 33.79 -> 35.99 % (knobs 44.4 -> 60.7 % / 50.3 -> 63.4 %), A5 37.53 ->
-39.24 % / 28.37 -> 30.57 %, recall 45.75 -> 47.80 % / 41.34 -> 44.29 %, precision 74.01 ->
-74.84 % / 77.78 -> 78.59 %; mIoU 55.53 -> 56.17 % / 57.45 -> 58.27 % by the split alone (its
-new matches lie below the mean), 56.65 % / 59.57 % with the spans grown (knobs 45.8 -> 55.6 %
-/ 54.7 -> 61.4 %). Links of 1.2 / 1.6 / 2 / 2.5 / 3 cm gave A10 46.40 / 46.59 / 46.68 / 46.49
-/ 46.11 % and 35.60 / 35.79 / 35.99 / 35.32 / 35.03 % (without the spans grown).
+**A row of knobs clustered as one** (:func:`split_on_face`; ``split_classes`` of
+:class:`~yoeo_robot.perception.postprocess.PostprocessConfig`): an appliance's knobs stand
+1-3 cm apart, and their votes spread as far (the offsets of one oven's merged knobs ran over
+9 cm), so one cluster took in two or three of them and its box spread over them (on every
+second view of ``synth_v1/val`` five of 32 matched knobs were 1.4-2.9 times as wide as the
+truth, at IoU 0.11-0.27). A knob is one blob standing off its face: the part's points more
+than :data:`STANDOFF_M` off the face, seen in the face's plane and chained within
+:data:`SPLIT_LINK_M`, make blobs; each of at least :data:`MIN_STANDOFF_POINTS` points
+becomes a part (the part's class, score, rotation and scale; the part's points nearest that
+blob; centred on it), and each then stands on its face as above. On ``synth_v1/val`` /
+``synth_closed/val`` with the spans grown: A10 44.88 -> 46.68 % / 33.79 -> 35.99 % (knobs
+44.4 -> 60.7 % / 50.3 -> 63.4 %), A5 37.53 -> 39.24 % / 28.37 -> 30.57 %, recall 45.75 ->
+47.80 % / 41.34 -> 44.29 %, precision 74.01 -> 74.84 % / 77.78 -> 78.59 %; mIoU 55.53 ->
+56.17 % / 57.45 -> 58.27 % by the split alone (its new matches lie below the mean), 56.65 %
+/ 59.57 % with the spans grown (knobs 45.8 -> 55.6 % / 54.7 -> 61.4 %). Links of 1.2 / 1.6 /
+2 / 2.5 / 3 cm gave A10 46.40 / 46.59 / 46.68 / 46.49 / 46.11 % and 35.60 / 35.79 / 35.99 /
+35.32 / 35.03 % (without the spans grown).
 
 The part keeps its pose when the face shows fewer than :data:`MIN_FACE_POINTS` points or
 its plane fewer than :data:`MIN_PLANE_INLIERS` inliers.
