@@ -262,7 +262,7 @@ def _knob_row(rng, xs, radius=0.015, height=0.025, n_knob=80, noise=0.001, side=
     (camera frame)."""
     n_face = 12000
     face = np.column_stack([rng.uniform(-0.2, 0.2, (n_face, 2)), np.zeros(n_face)])
-    local, which = [face], [np.zeros(n_face, int)]
+    local, which = [], []
     for k, x in enumerate(xs, start=1):
         angle = rng.uniform(0.0, 2.0 * np.pi, n_knob)
         r = radius * np.sqrt(rng.random(n_knob))
@@ -274,25 +274,19 @@ def _knob_row(rng, xs, radius=0.015, height=0.025, n_knob=80, noise=0.001, side=
         local.append(cap)
         which.append(np.full(n_knob, k))
         face = face[np.hypot(face[:, 0] - x, face[:, 1]) > radius]  # hidden under it
-    local[0] = face
-    which[0] = np.zeros(len(face), int)
-    local, which = np.concatenate(local), np.concatenate(which)
+    local, which = (
+        np.concatenate([face, *local]),
+        np.concatenate([np.zeros(len(face), int), *which]),
+    )
     points = _on_door(local) + rng.normal(0.0, noise, local.shape)
     centres = [_on_door(np.array([x, 0.0, height / 2])) for x in xs]
     return points, which, centres
 
 
 def _knob_part(points, own, size):
-    centre = points[own].mean(axis=0)
-    return PartEstimate(
-        class_id=int(PartClass.hinge_knob),
-        score=0.5,
-        R=DOOR_R,
-        t=centre,
-        scale=float(np.linalg.norm(size)),
-        extents=np.asarray(size, float),
-        point_index=own,
-    ).with_prior_joint()
+    """A knob's estimate on the door, centred on the points ``own``."""
+    part = _estimate(PartClass.hinge_knob, DOOR_R, np.asarray(size, float))
+    return replace(part, t=points[own].mean(axis=0), point_index=own).with_prior_joint()
 
 
 def test_a_row_of_knobs_clustered_as_one_splits_into_one_part_each():

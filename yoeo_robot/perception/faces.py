@@ -499,17 +499,16 @@ def mount_on_face(
     if line_handle or class_id == CLASS_IDS["hinge_knob"]:
         # a bar, or a knob's front, is seen whole across the face: its box holds the span of
         # its points
+        # its points' span falls short of its edges: points spread evenly over a round face
+        # span DISK_SPAN_FRACTION of its width, along a bar 1 - 2q of its length
         lo, hi = _span(local[:, :2])
-        if line_handle:  # the side of the bar seen at a slant
-            view = t / max(float(np.linalg.norm(t)), 1e-9)  # the camera is at the origin
-            lo[1], hi[1] = _span_facing(local[:, 1], float(view @ R[:, 1]))
-        shift[:2], half[:2] = (lo + hi) / 2.0, (hi - lo) / 2.0
-        # a span between quantiles falls short of the part's edges: points spread evenly
-        # along a bar span 1 - 2q of it, over a round face DISK_SPAN_FRACTION of its width
+        spanned = np.full(2, DISK_SPAN_FRACTION)
         if line_handle:
-            half[0] /= 1.0 - 2.0 * OUTLINE_QUANTILE
-        else:
-            half[:2] /= DISK_SPAN_FRACTION
+            view = t / max(float(np.linalg.norm(t)), 1e-9)  # the camera is at the origin
+            # across the bar, the side seen at a slant
+            lo[1], hi[1] = _span_facing(local[:, 1], float(view @ R[:, 1]))
+            spanned = np.array([1.0 - 2.0 * OUTLINE_QUANTILE, 1.0])
+        shift[:2], half[:2] = (lo + hi) / 2.0, (hi - lo) / 2.0 / spanned
     if round_part:  # round about z: as wide along y as along x
         half[:2] = float(np.mean(half[:2]))
     # the box stands on the face: its back on the face's plane, its front at the points'
