@@ -48,6 +48,7 @@ from yoeo_robot.errors import UsageError
 
 __all__ = [
     "KEEP_SAMPLE_SETS",
+    "SIM_WORLDS",
     "CalibrateOutcome",
     "Rig",
     "calibrate",
@@ -61,6 +62,8 @@ __all__ = [
 
 KEEP_SAMPLE_SETS = 3
 """How many of the newest sample folders ``calibrate`` keeps by default."""
+SIM_WORLDS = ("kinematic", "physics")
+"""The simulated worlds a mock-arm calibration runs in (``calibrate --world``)."""
 _STAMPED = re.compile(r"^(\d{8}T\d{6}Z)(?:_(\d+))?$")
 
 Report = Callable[[str], None]
@@ -89,6 +92,8 @@ def open_rig(
     board: Board,
     seed: int = 0,
     drivers_dir: str | Path | None = None,
+    world: str = "kinematic",
+    lab=None,
 ) -> Iterator[Rig]:
     """Open the arm and the camera; both are closed (the arm stopped) on the way out.
 
@@ -96,6 +101,14 @@ def open_rig(
     (faster than real time) with the driver's safety layer as always. ``camera_spec``:
     ``sim`` (default with a mock arm; only with one), ``realsense`` or ``realsense:SERIAL``
     (default otherwise).
+
+    ``world`` (simulation only): ``kinematic`` (the exact simulated world of ``seed`` and
+    the mock arm), or ``physics``: the world of ``seed`` with a lab's errors
+    (:class:`~yoeo_robot.sim.lab.LabErrorSpec` defaults) and the arm a MuJoCo physics arm
+    built with them (:func:`~yoeo_robot.drivers.physics.open_physics_driver`, backend
+    ``physics``, at the robot's Home, no object); the board is drawn where the physics
+    arm's tool truly is, through the camera's true intrinsics. ``lab`` (a
+    :class:`~yoeo_robot.sim.lab.LabErrorSpec`, physics only) replaces those defaults.
     """
     from yoeo_robot.drivers import SimClock, open_driver
     from yoeo_robot.drivers.config import load_driver_config, resolve_driver_config_path
@@ -108,7 +121,17 @@ def open_rig(
     kind, serial = parse_camera_spec(camera_spec or ("sim" if is_mock else "realsense"))
     if kind == "sim" and not is_mock:
         raise UsageError("--camera sim needs the mock arm (--mock-arm or a mock driver file)")
+    if world not in SIM_WORLDS:
+        raise UsageError(f"unknown --world {world!r} (valid: {', '.join(SIM_WORLDS)})")
+    if lab is not None and world != "physics":
+        raise UsageError("a lab's errors are for the physics world (--world physics)")
     robot = load_robot(config.robot)
+    if world == "physics":
+        if not (is_mock and kind == "sim"):
+            raise UsageError("--world physics needs the mock arm and the simulated camera")
+        with _physics_rig(robot, board, seed, lab) as rig:
+            yield rig
+        return
     clock = SimClock() if is_mock else None
     with open_driver(config, clock=clock) as arm:
         if kind == "sim":
@@ -123,6 +146,36 @@ def open_rig(
             truth = None
         try:
             yield Rig(arm, camera, robot, truth)
+        finally:
+            camera.close()
+
+
+@contextmanager
+def _physics_rig(robot, board: Board, seed: int, lab=None) -> Iterator[Rig]:
+    """The ``--world physics`` rig: a lab's world of ``seed`` (``lab``, default
+    ``LabErrorSpec()``) and its physics arm."""
+    import mujoco
+
+    from yoeo_robot.drivers.physics import open_physics_driver
+    from yoeo_robot.sim.camera import SimBoardCamera
+    from yoeo_robot.sim.lab import LabErrorSpec
+    from yoeo_robot.sim.physics.world import PhysicsWorld
+    from yoeo_robot.sim.world import default_world
+
+    world = default_world(seed, lab=lab if lab is not None else LabErrorSpec())
+    physics = PhysicsWorld.build(robot.name, table=world.table, lab=world.lab, arm_q=robot.home_q)
+    with open_physics_driver(physics) as arm:
+
+        def tool_pose() -> np.ndarray:
+            # the world advances lazily to the clock's now on a reading; the tool site is
+            # then brought to the state's positions (a step leaves it one substep behind)
+            arm.read_state()
+            mujoco.mj_kinematics(physics.model, physics.data)
+            return physics.tool_pose()
+
+        camera = SimBoardCamera(world, board, arm, np.random.default_rng(seed), tool_pose=tool_pose)
+        try:
+            yield Rig(arm, camera, robot, world.base_T_camera)
         finally:
             camera.close()
 

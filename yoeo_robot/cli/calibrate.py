@@ -116,7 +116,7 @@ def _print_outcome(outcome) -> None:
 # the samples' own board) and what --check leaves out (it measures a calibration, solves none)
 _OFFLINE_EXCLUDES = (
     "mock_arm", "driver_config", "camera", "board", "poses", "teach", "count", "samples_dir",
-    "check", "calibration", "settle_s", "seed", "keep_samples",
+    "check", "calibration", "settle_s", "seed", "keep_samples", "world",
 )  # fmt: skip
 _CHECK_EXCLUDES = ("teach", "method", "drop", "samples_dir", "compare_methods", "keep_samples")
 
@@ -235,6 +235,14 @@ def calibrate(
         float, typer.Option("--settle-s", min=0.0, help="Wait after each move, in seconds.")
     ] = 0.5,
     seed: Annotated[int, typer.Option("--seed", help="Simulated world and image noise.")] = 0,
+    world: Annotated[
+        str,
+        typer.Option(
+            "--world",
+            help="With --mock-arm: kinematic (the exact simulated world) or physics (a "
+            "MuJoCo arm and a lab's errors: encoders, link lengths, camera intrinsics).",
+        ),
+    ] = "kinematic",
     json_out: JsonOpt = False,
 ) -> None:
     """Collect views of the board on the gripper, solve eye-to-hand, write the calibration."""
@@ -290,6 +298,7 @@ def calibrate(
         camera_spec=camera,
         board=board_def,
         seed=seed,
+        world=world,
     ) as rig:
         if check:
             if count is None and poses is None:

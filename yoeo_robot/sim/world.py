@@ -36,17 +36,20 @@ from yoeo_robot.camera import CameraIntrinsics
 from yoeo_robot.errors import InputError
 from yoeo_robot.geometry import invert, make_T, rotation_about, transform_points
 from yoeo_robot.scene import Scene
+from yoeo_robot.sim.lab import LabErrors, LabErrorSpec, draw_lab_errors, true_tool_pose
 from yoeo_robot.synth.articulated import ArticulatedObject
 from yoeo_robot.synth.noise import DepthNoise
 from yoeo_robot.synth.render import RGBDFrame, look_at
 
 __all__ = [
+    "DEFAULT_INTRINSICS",
     "SUPERSAMPLE",
     "Lighting",
     "PlacedObject",
     "Placement",
     "SimWorld",
     "TableSpec",
+    "aligned_depth_intrinsics",
     "board_view",
     "default_world",
     "place_object",
@@ -161,6 +164,11 @@ class SimWorld:
             as when a plate is screwed on by hand).
         camera_serial: the simulated camera's serial number.
         seed: the seed this world was made from.
+        lab: a lab's errors (:mod:`yoeo_robot.sim.lab`): the arm's true geometry, the
+            cameras' TRUE intrinsics and depth scale, extra image noise, object physics.
+            ``intrinsics`` and ``depth_intrinsics`` stay the NOMINAL cameras (what the
+            pipeline, the calibration and a capture report); the renders use the true
+            ones. :meth:`LabErrors.none` (the default) is the exact world.
     """
 
     robot: str
@@ -174,11 +182,22 @@ class SimWorld:
     board_mount_error: np.ndarray = field(default_factory=lambda: np.eye(4))
     camera_serial: str = "sim-tripod"
     seed: int = 0
+    lab: LabErrors = field(default_factory=LabErrors.none)
 
     @property
     def camera_position(self) -> np.ndarray:
         """The camera centre in the base frame (3,) [m]."""
         return np.asarray(self.base_T_camera[:3, 3], dtype=float)
+
+    @property
+    def true_intrinsics(self) -> CameraIntrinsics:
+        """The colour camera's TRUE intrinsics (the lab's, else the nominal ones)."""
+        return self.lab.color_intrinsics or self.intrinsics
+
+    @property
+    def true_depth_intrinsics(self) -> CameraIntrinsics:
+        """The aligned depth image's TRUE intrinsics (the lab's, else the nominal ones)."""
+        return self.lab.depth_intrinsics or self.depth_intrinsics
 
     @property
     def camera_T_base(self) -> np.ndarray:
@@ -199,6 +218,7 @@ class SimWorld:
             "depth_image_size": [self.depth_intrinsics.width, self.depth_intrinsics.height],
             "table_top_z_m": self.table.top_z_m,
             "seed": self.seed,
+            "lab_errors": None if self.lab.is_none else self.lab.describe(),
         }
 
 
@@ -208,7 +228,11 @@ WORKSPACE_CENTRE = np.array([0.52, -0.25, 0.20])
 _CAMERA_EYE = np.array([0.10, -1.30, 0.85])
 
 
-def _aligned_depth_intrinsics(colour: CameraIntrinsics, factor: int = 2) -> CameraIntrinsics:
+DEFAULT_INTRINSICS = CameraIntrinsics(1280, 720, 912.4, 910.8, 645.3, 362.7)
+"""The default tripod colour camera: 1280x720 like a RealSense D435's colour stream."""
+
+
+def aligned_depth_intrinsics(colour: CameraIntrinsics, factor: int = 2) -> CameraIntrinsics:
     """The colour intrinsics at 1/``factor`` resolution (pixel centres stay consistent)."""
     return CameraIntrinsics(
         width=colour.width // factor,
@@ -226,28 +250,42 @@ def _small_motion(rng: np.random.Generator, sigma_m: float, sigma_deg: float) ->
     return make_T(rotation_about(axis, angle), rng.normal(0.0, sigma_m, size=3))
 
 
-def default_world(seed: int = 0, *, intrinsics: CameraIntrinsics | None = None) -> SimWorld:
+def default_world(
+    seed: int = 0,
+    *,
+    intrinsics: CameraIntrinsics | None = None,
+    lab: LabErrorSpec | None = None,
+) -> SimWorld:
     """The default workspace (see the module docstring), perturbed by ``seed``.
 
     The tripod's position varies by a few centimetres and its aim by a few degrees with the
     seed; the board mount error is drawn too (about 3 mm and 1 deg per axis). The colour
     camera is a 1280x720 pinhole like a RealSense D435's colour stream (fx about 910 px)
-    unless ``intrinsics`` is given.
+    unless ``intrinsics`` is given. With ``lab`` a lab's errors are drawn from the seed
+    (:func:`~yoeo_robot.sim.lab.draw_lab_errors`, its own rng stream: everything else is
+    the same world); None is the exact world.
     """
     rng = np.random.default_rng([seed, 7341])
-    colour = intrinsics or CameraIntrinsics(1280, 720, 912.4, 910.8, 645.3, 362.7)
+    colour = intrinsics or DEFAULT_INTRINSICS
     eye = _CAMERA_EYE + rng.uniform(-0.04, 0.04, size=3)
     target = WORKSPACE_CENTRE + rng.uniform(-0.04, 0.04, size=3)
     base_T_camera = look_at(eye, target, roll_rad=math.radians(rng.uniform(-2.0, 2.0)))
     mount_error = _small_motion(rng, 0.003, 1.0)
+    depth = aligned_depth_intrinsics(colour)
+    errors = (
+        LabErrors.none()
+        if lab is None
+        else draw_lab_errors(lab, seed, intrinsics=colour, depth_intrinsics=depth)
+    )
     return SimWorld(
         robot="j2n6s300",
         table=TableSpec(),
         base_T_camera=base_T_camera,
         intrinsics=colour,
-        depth_intrinsics=_aligned_depth_intrinsics(colour),
+        depth_intrinsics=depth,
         board_mount_error=mount_error,
         seed=int(seed),
+        lab=errors,
     )
 
 
@@ -407,8 +445,11 @@ def render_object_view(
     """What the tripod camera sees of the table and ``placed``: the labelled cloud (camera
     frame, :class:`~yoeo_robot.scene.Scene`) and the depth/colour frame.
 
-    Depth comes from ``world.depth_intrinsics`` (aligned to the colour camera), with
-    ``noise`` (default ``world.depth_noise``). The arm is not rendered. With
+    Depth comes from the world's TRUE depth intrinsics (aligned to the colour camera), with
+    ``noise`` (default ``world.depth_noise``) and the lab's depth scale bias; the frame
+    reports, and the cloud is deprojected with, the NOMINAL ``world.depth_intrinsics``, so
+    the pipeline sees the error a real lab gives (in the exact world the two are the
+    same). The arm is not rendered. With
     ``crop_margin_m`` None the cloud holds the whole view (table included, as a segmentation
     stage sees it); a number crops to the object's box grown by that margin [m] (labels
     used, so only for training-style data). ``distractors`` are extra meshes (base frame).
@@ -420,7 +461,7 @@ def render_object_view(
     frame = render_rgbd(
         placed.obj,
         world.base_T_camera,
-        world.depth_intrinsics,
+        world.true_depth_intrinsics,
         rng,
         noise=noise if noise is not None else world.depth_noise,
         world_T_object=placed.base_T_object,
@@ -428,6 +469,12 @@ def render_object_view(
         distractors=[world.table.mesh(), *distractors],
         threads=threads,
     )
+    if world.lab.depth_intrinsics is not None or world.lab.depth_scale != 1.0:
+        frame = replace(
+            frame,
+            depth_m=(frame.depth_m * world.lab.depth_scale).astype(frame.depth_m.dtype),
+            intrinsics=world.depth_intrinsics,
+        )
     scene = frame_to_scene(
         frame,
         rng,
@@ -460,9 +507,18 @@ def true_tool_T_board(world: SimWorld, board) -> np.ndarray:
     return board.nominal_tool_T_board() @ world.board_mount_error
 
 
-def board_view(world: SimWorld, q: np.ndarray, board) -> np.ndarray:
-    """The TRUE ``camera_T_board`` (4,4) with the arm at joint angles ``q`` [rad]."""
-    base_T_tool = _robot(world.robot).fk(np.asarray(q, dtype=float))
+def board_view(
+    world: SimWorld, q: np.ndarray | None, board, *, base_T_tool: np.ndarray | None = None
+) -> np.ndarray:
+    """The TRUE ``camera_T_board`` (4,4) with the arm's encoders at ``q`` [rad] (the true
+    tool pose of the world's arm, :func:`~yoeo_robot.sim.lab.true_tool_pose`), or with the
+    tool truly at ``base_T_tool`` (4,4) (a physics arm's) when that is given."""
+    if base_T_tool is None:
+        q = np.asarray(q, dtype=float)
+        if world.lab.has_kinematic_errors:
+            base_T_tool = true_tool_pose(world.robot, q, world.lab)
+        else:
+            base_T_tool = _robot(world.robot).fk(q)
     return world.camera_T_base @ base_T_tool @ true_tool_T_board(world, board)
 
 
@@ -480,8 +536,9 @@ def _scaled(intrinsics: CameraIntrinsics, factor: int) -> CameraIntrinsics:
 @functools.lru_cache(maxsize=4)
 def _background(world: SimWorld) -> np.ndarray:
     """The static scene behind the board (H,W,3) float: the table top ray-traced as a plane
-    (a grain texture on it), the floor below it, a wall far behind; fixed per world."""
-    K = world.intrinsics
+    (a grain texture on it), the floor below it, a wall far behind; fixed per world (seen
+    through the camera's true intrinsics)."""
+    K = world.true_intrinsics
     rng = np.random.default_rng([world.seed, 2207])
     dirs = K.ray_directions().reshape(-1, 3) @ world.base_T_camera[:3, :3].T
     origin = world.camera_position
@@ -530,19 +587,26 @@ def _texture_scale(f_px: float, depth_m: float) -> float:
 
 
 def render_board_image(
-    world: SimWorld, q: np.ndarray, board, rng: np.random.Generator
+    world: SimWorld,
+    q: np.ndarray | None,
+    board,
+    rng: np.random.Generator,
+    *,
+    base_T_tool: np.ndarray | None = None,
 ) -> tuple[np.ndarray, CameraIntrinsics]:
-    """The colour image (H,W,3) uint8 RGB of the tripod camera with the arm at ``q`` [rad],
-    the board drawn at its TRUE pose (:func:`board_view`), and the camera's intrinsics.
+    """The colour image (H,W,3) uint8 RGB of the tripod camera with the arm's encoders at
+    ``q`` [rad] (or the tool truly at ``base_T_tool``, see :func:`board_view`), the board
+    drawn at its TRUE pose through the camera's TRUE intrinsics, and the camera's NOMINAL
+    intrinsics (what it reports).
 
     The printed face shows only when it faces the camera (else the plate's grey back);
     nothing is drawn when the plate reaches behind the camera. Lighting, blur and noise are
-    drawn from ``world.lighting`` with ``rng``.
+    drawn from ``world.lighting`` (plus the lab's extra blur and noise) with ``rng``.
     """
     import cv2
 
-    K = world.intrinsics
-    camera_T_board = board_view(world, q, board)
+    K = world.true_intrinsics
+    camera_T_board = board_view(world, q, board, base_T_tool=base_T_tool)
     background = _background(world)
     H, W = K.height, K.width
     image = background.copy()
@@ -595,7 +659,22 @@ def render_board_image(
         )
         board_rgb = (warped * np.float32(shade))[..., None] * np.array([1.0, 1.0, 0.98], np.float32)
         image = alpha[..., None] * board_rgb + (1.0 - alpha[..., None]) * image
-    return _camera_response(image, world.lighting, rng), K
+    return _camera_response(image, _lab_lighting(world), rng), world.intrinsics
+
+
+def _lab_lighting(world: SimWorld) -> Lighting:
+    """The world's lighting with the lab's extra blur and read noise added (in quadrature:
+    two Gaussian blurs, two independent noises); the world's own without them."""
+    blur, noise = world.lab.board_blur_px, world.lab.board_noise_dn
+    if blur == 0.0 and noise == 0.0:
+        return world.lighting
+    lighting = world.lighting
+    lo, hi = lighting.blur_sigma_px
+    return replace(
+        lighting,
+        blur_sigma_px=(math.hypot(lo, blur), math.hypot(hi, blur)),
+        read_noise_dn=math.hypot(lighting.read_noise_dn, noise),
+    )
 
 
 def _camera_response(image: np.ndarray, lighting: Lighting, rng: np.random.Generator) -> np.ndarray:

@@ -32,11 +32,12 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from yoeo_robot.parts import JointType
+from yoeo_robot.sim.lab import perturbed_origin
 from yoeo_robot.sim.physics.config import LINK_MASSES_KG, PhysicsConfig
 
 __all__ = [
@@ -158,7 +159,9 @@ def _link_cylinders(link: ET.Element) -> list[tuple[np.ndarray, float, float]]:
     return out
 
 
-def _add_arm(worldbody: ET.Element, actuators: ET.Element, robot: str, config: PhysicsConfig):
+def _add_arm(
+    worldbody: ET.Element, actuators: ET.Element, robot: str, config: PhysicsConfig, lab=None
+):
     from yoeo_robot.planning.urdf_gen import (
         ARM_SPECS,
         FINGERS_LINK,
@@ -202,6 +205,8 @@ def _add_arm(worldbody: ET.Element, actuators: ET.Element, robot: str, config: P
             if child == FINGERS_LINK:
                 continue  # the fingers' proxy cylinder: real fingers are added instead
             if child == TOOL_LINK:
+                if lab is not None:
+                    T = perturbed_origin(T, 6, None, lab)
                 tool = ET.SubElement(
                     body, "body", {"name": TOOL_LINK, **_frame_attrs(T), "gravcomp": gravcomp}
                 )
@@ -212,11 +217,13 @@ def _add_arm(worldbody: ET.Element, actuators: ET.Element, robot: str, config: P
                 raise ValueError(f"unexpected {kind} joint {joint.get('name')} in {robot}.urdf")
             name = joint.get("name")
             i = JOINT_NAMES.index(name)
+            axis = [float(v) for v in joint.find("axis").get("xyz").split()]
+            if lab is not None:
+                T = perturbed_origin(T, i, np.array(axis), lab)
             child_body = ET.SubElement(
                 body, "body", {"name": child, **_frame_attrs(T), "gravcomp": gravcomp}
             )
             limit = joint.find("limit")
-            axis = [float(v) for v in joint.find("axis").get("xyz").split()]
             tau = arm.torque_limit_nm[i]
             attrs = {
                 "name": name,
@@ -560,18 +567,27 @@ def build_mjcf(
     config: PhysicsConfig | None = None,
     *,
     locked_parts: Sequence[int] = (),
+    lab=None,
 ) -> MJCFModel:
     """The MJCF of the arm (``robot``), an optional placed object and an optional table.
 
     ``placed`` is a :class:`~yoeo_robot.sim.world.PlacedObject` (its current joint values
     become the initial state), ``table`` a :class:`~yoeo_robot.sim.world.TableSpec`;
     ``locked_parts`` are part indices whose joints get a zero range (a stuck drawer).
+    ``lab`` (:class:`~yoeo_robot.sim.lab.LabErrors`, None: exact) builds a lab's arm and
+    objects: each link body is turned about its joint axis by the joint's encoder offset
+    (the joint reports ``q``, the link turns by ``q + offset``; the joint limits stay on the
+    reported angle), each joint origin and the tool frame are longer by the link-length
+    deltas, and the objects' (and the table's) materials and joint friction take the lab's
+    factors (:meth:`~yoeo_robot.sim.lab.LabErrors.object_physics`).
     """
     from yoeo_robot.planning.urdf_gen import ARM_SPECS, JOINT_NAMES
 
     if robot not in ARM_SPECS:
         raise ValueError(f"unknown robot {robot!r} (known: {', '.join(ARM_SPECS)})")
     config = config or PhysicsConfig()
+    if lab is not None:
+        config = replace(config, objects=lab.object_physics(config.objects))
     solver = config.solver
     locked = {int(k) for k in locked_parts}
     if placed is not None:
@@ -597,7 +613,7 @@ def build_mjcf(
     asset = ET.SubElement(mujoco, "asset")
     worldbody = ET.SubElement(mujoco, "worldbody")
     actuators = ET.SubElement(mujoco, "actuator")
-    _add_arm(worldbody, actuators, robot, config)
+    _add_arm(worldbody, actuators, robot, config, lab)
     object_joints: list[str | None] = []
     object_parts: list[str] = []
     initial: list[float] = []

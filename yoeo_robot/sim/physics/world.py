@@ -109,13 +109,17 @@ class PhysicsWorld:
         *,
         locked_parts: Sequence[int] = (),
         arm_q: np.ndarray | None = None,
+        lab=None,
     ) -> PhysicsWorld:
         """A world with the arm ``robot``, an optional :class:`~yoeo_robot.sim.world.
         PlacedObject` at its current joint values, an optional
         :class:`~yoeo_robot.sim.world.TableSpec`, and the arm at ``arm_q`` [rad] (Kinova's
-        Home by default). ``locked_parts``: part indices that cannot move."""
+        Home by default). ``locked_parts``: part indices that cannot move. ``lab``: a
+        lab's errors (:class:`~yoeo_robot.sim.lab.LabErrors`: encoder offsets, link
+        lengths, object physics; see :func:`~yoeo_robot.sim.physics.mjcf.build_mjcf`);
+        ``arm_q`` and every reading are encoder angles then. None: the exact arm."""
         config = config or PhysicsConfig()
-        mjcf = build_mjcf(robot, placed, table, config, locked_parts=locked_parts)
+        mjcf = build_mjcf(robot, placed, table, config, locked_parts=locked_parts, lab=lab)
         world = cls(mjcf, config)
         if arm_q is not None:
             world.reset_arm(arm_q)
