@@ -87,6 +87,16 @@ def _check_conflicts(
             "--driver-config",
             "it picks a simulated workspace; a real arm works in the real one",
         )
+    if params["world"] == "physics":
+        if mode != "mock":
+            other = "--dry-run" if mode == "dry-run" else "--driver-config"
+            raise conflict(
+                "--world physics", other, "the physics world moves the simulated arm (--mock-arm)"
+            )
+        if params["real_time"]:
+            raise conflict(
+                "--world physics", "--real-time", "the physics arm runs on simulated time"
+            )
     if params["min_success"] is not None and trials is None:
         raise UsageError(
             "--min-success is for a batch: the share of its --trials that must succeed"
@@ -124,6 +134,8 @@ def _check_conflicts(
                 shown,
                 "--intrinsics is for a depth .png file; this source brings its own",
             )
+    if params["world"] == "physics" and spec.kind != "sim":
+        raise conflict("--world physics", shown, "the physics world is a simulated scene")
     if trials is not None:
         if spec.kind != "sim":
             raise conflict("--trials", shown, "trials are simulated scenes (--source sim)")
@@ -236,7 +248,15 @@ def print_summary(report: dict[str, Any]) -> None:
     if check:
         marks = {True: "[green]passed[/green]", False: "[red]failed[/red]"}
         mark = marks.get(check["success"], "[yellow]not made[/yellow]")
-        console.print(f"sim check {mark}: {check['message']}")
+        if check.get("world") == "physics":
+            kind = f" ({check['category']})" if check.get("category") else ""
+            console.print(f"physical check {mark}{kind}: {check['message']}")
+            kinematic = report.get("kinematic_check")
+            if kinematic:
+                verdict = marks.get(kinematic["success"], "not made")
+                console.print(f"  kinematic check of the same joint log {verdict}")
+        else:
+            console.print(f"sim check {mark}: {check['message']}")
     latency = report.get("capture_to_first_command_ms")
     timings = report.get("timings_ms") or {}
     shown = ", ".join(
@@ -282,6 +302,23 @@ def print_trials(summary: dict[str, Any]) -> None:
         + ", ".join(f"{k} {v}" for k, v in summary["failures_by_stage"].items()),
         soft_wrap=True,
     )
+    physical = summary.get("physical_failures")
+    if physical:
+        console.print(
+            "physical failures: " + ", ".join(f"{k} {v}" for k, v in physical.items()),
+            soft_wrap=True,
+        )
+    disagree = summary.get("checks_disagree")
+    if disagree is not None:
+        console.print(
+            f"the kinematic check disagrees with physics on {len(disagree)} trial(s)"
+            + "".join(
+                f"\n  {d['source']}: physics {d['physics']['success']}, kinematic "
+                f"{d['kinematic']['success']} ({d['kinematic']['message']})"
+                for d in disagree
+            ),
+            soft_wrap=True,
+        )
     for why, count in summary["unchecked_reasons"].items():
         console.print(f"  unchecked ({count}): {why}", soft_wrap=True)
     for failure in summary["failures"]:
@@ -400,6 +437,16 @@ def run(
         int | None,
         typer.Option("--sim-world-seed", min=0, help="Simulated workspace (as calibrated)."),
     ] = None,
+    world: Annotated[
+        str | None,
+        typer.Option(
+            "--world",
+            metavar="kinematic|physics",
+            help="What the mock arm moves in: kinematic (fast; the joint log projected onto "
+            "the true joint) or physics (MuJoCo arm, hand and object with a lab's errors; "
+            "success is where the part's joint ends). Default: the config's sim.world.",
+        ),
+    ] = None,
     no_pictures: Annotated[bool, typer.Option("--no-pictures", help="Skip scene.png.")] = False,
     rerun: Annotated[
         Path | None,
@@ -411,6 +458,8 @@ def run(
     from yoeo_robot.run.config import RunConfig, load_run_config
 
     mode = _mode(dry_run, mock_arm, driver_config)
+    if world not in (None, "kinematic", "physics"):
+        raise UsageError(f"unknown --world {world!r} (valid: kinematic, physics)")
     sections = load_run_config(config_file).model_dump()
     if segmenter not in (None, "plane", "text"):
         raise UsageError(f"unknown --segmenter {segmenter!r} (valid: plane, text)")
@@ -434,6 +483,7 @@ def run(
         ("segmentation", "text_model_dir", text_model),
         ("sim", "real_time", real_time or None),
         ("sim", "world_seed", sim_world_seed),
+        ("sim", "world", world),
     )
     for section, key, value in overrides:  # an option given on the command line wins
         if value is not None:

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections import deque
+from collections.abc import Callable
 from typing import Any, Literal
 
 import numpy as np
@@ -94,6 +95,8 @@ class PhysicsArm(ArmDriver):
         self._ticks = 0
         self.commands_received = 0
         self.peak_torque_nm = np.zeros(self.n_joints)
+        # called after every control tick (a run's timeline recorder samples the world there)
+        self.tick_listeners: list[Callable[[], None]] = []
 
     # ------------------------------------------------------------------ physics
     def _advance(self) -> None:
@@ -109,6 +112,8 @@ class PhysicsArm(ArmDriver):
         self.world.step(TICK_S)
         self._ticks += 1
         self.peak_torque_nm = np.maximum(self.peak_torque_nm, np.abs(self.world.arm_torque))
+        for listener in self.tick_listeners:
+            listener()
 
     def _closure(self) -> np.ndarray:
         travel = self.world.config.hand.travel_rad

@@ -112,6 +112,12 @@ class SimConfig(StrictModel):
         description="cloud size (None: every valid depth pixel, as a real sensor gives)",
     )
     real_time: bool = Field(default=False, description="mock arm at true speed")
+    world: Literal["kinematic", "physics"] = Field(
+        default="kinematic",
+        description="what the mock arm moves in: kinematic (the plan's joint log projected "
+        "onto the true joint, fast) or physics (a MuJoCo arm, hand and object, judged by "
+        "where the part's joint ends)",
+    )
 
 
 class ExecutionConfig(StrictModel):

@@ -123,8 +123,12 @@ def execute_plan(
     *,
     close_mode: str = "force",
     on_first_command: Callable[[], None] | None = None,
+    on_segment: Callable[[str, str], None] | None = None,
 ) -> list[SegmentRun]:
     """Execute every segment of ``plan`` on a connected ``arm``, appending to ``runs``.
+
+    ``on_segment(name, event)`` is called with ``start`` before each segment and ``end``
+    after it (also when it fails).
 
     Raises what the driver raises (:class:`MotionFault` exit 5, ``Interrupted`` exit 130,
     refusals exit 4) after appending the partial segment, with its log when there is one.
@@ -136,6 +140,8 @@ def execute_plan(
         first = False
         start = time.perf_counter()
         run = SegmentRun(index=index, name=seg.name, kind=seg.kind)
+        if on_segment is not None:
+            on_segment(seg.name, "start")
         try:
             if seg.kind == "move":
                 assert seg.trajectory is not None
@@ -155,7 +161,11 @@ def execute_plan(
                 run.extra["stop_check"] = stop_check
             run.wall_s = time.perf_counter() - start
             runs.append(run)
+            if on_segment is not None:
+                on_segment(seg.name, "end")
             raise
         run.wall_s = time.perf_counter() - start
         runs.append(run)
+        if on_segment is not None:
+            on_segment(seg.name, "end")
     return runs

@@ -29,7 +29,7 @@ import time
 import traceback
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -68,6 +68,7 @@ if TYPE_CHECKING:
     from yoeo_robot.planning.planner import TaskPlan
     from yoeo_robot.run.execute import SegmentRun
     from yoeo_robot.segmentation.base import Segmentation
+    from yoeo_robot.simcheck import ExecutedSegment
 
 __all__ = [
     "LATENCY_STAGES",
@@ -178,16 +179,22 @@ def run_once(
     state: dict[str, Any] = {}
     error: BaseException | None = None
     arm = None
+    physics = is_physical(config, res)
+    if config.mode == "mock" and res.world is not None:
+        report["world"] = config.sim.world
     try:
-        if config.mode != "dry-run":
+        if config.mode != "dry-run" and not physics:
             with timer.stage("connect", driver=res.driver_config.type):
                 arm = stages.open_arm(config, res)
                 record.event("connect", "arm", id=stages.check_arm(res, arm))
                 q_start = np.asarray(arm.read_state().q, dtype=float)
         else:
+            # the physics arm is built with its world, once the scene is made: at home
             q_start = np.asarray(res.robot.home_q, dtype=float)
         report["q_start_deg"] = np.round(np.degrees(q_start), 3).tolist()
         plan = _perceive_and_plan(config, res, record, timer, report, state, q_start)
+        if physics:
+            arm = state["physical"].arm
         if config.mode == "dry-run":
             report["status"] = "ok"
         else:
@@ -212,6 +219,8 @@ def run_once(
         )
         report["internal_error"] = True
     finally:
+        if arm is None and "physical" in state:
+            arm = state["physical"].arm
         stages.close_arm(arm, record)
     return _finish(config, res, record, timer, report, state, error, setup_ms)
 
@@ -231,6 +240,14 @@ def _perceive_and_plan(
     if res.world is not None:
         with timer.stage("scene"):
             sim_scene = stages.sim_scene(config, res, q_start)
+    if is_physical(config, res):
+        assert sim_scene is not None
+        from yoeo_robot.run.physical import open_physical_run
+
+        with timer.stage("connect", driver="physics"):
+            physical = open_physical_run(res, sim_scene, q_start)
+            state["physical"] = physical
+            record.event("connect", "arm", id=stages.check_arm(res, physical.arm))
 
     with timer.stage("capture", source=config.source):
         capture = stages.capture_view(config, res, sim_scene)
@@ -352,6 +369,12 @@ def _execute_and_check(
         timer.marks["first_command"] = time.perf_counter()
         record.event("execute", "first_command")
 
+    capture = state["capture"]
+    physical = state.get("physical")
+    if physical is not None:
+        from yoeo_robot.run.physical import aimed_part
+
+        physical.follow(aimed_part(res.task.target_class, capture.truth.placed, plan, res.robot.fk))
     with timer.stage("execute", segments=len(plan.segments)):
         from yoeo_robot.run.execute import execute_plan
 
@@ -362,11 +385,23 @@ def _execute_and_check(
                 runs,
                 close_mode=config.execution.close_mode,
                 on_first_command=first_command,
+                on_segment=None if physical is None else physical.on_segment,
             )
+        except BaseException as exc:
+            if physical is not None:
+                # what the world says of a stopped run is kept (over-torque, a stall ...)
+                stopped = exc
+                record.attempt(lambda: _judge_physical(res, record, report, state, runs, stopped))
+            raise
         finally:
             report["execution"] = record_execution(record, runs, plan)
     report["status"] = "ok"
-    capture = state["capture"]
+    if physical is not None:
+        with timer.stage("check", world="physics"):
+            check = _judge_physical(res, record, report, state, runs, None)
+            if check.success is False:
+                raise RuntimeFailure(f"physical check failed ({check.category}): {check.message}")
+        return
     if capture.truth is not None and config.mode == "mock":
         with timer.stage("check"):
             from yoeo_robot.simcheck import check_in_sim
@@ -383,6 +418,55 @@ def _execute_and_check(
             report["sim_check"] = check.to_dict()
             if check.success is False:
                 raise RuntimeFailure(f"simulated check failed: {check.message}")
+
+
+def is_physical(config: RunConfig, res: RunResources) -> bool:
+    """Whether this run's mock arm moves in the physics world."""
+    return config.mode == "mock" and res.world is not None and config.sim.world == "physics"
+
+
+def _as_kinematic(runs: list[SegmentRun]) -> list[ExecutedSegment]:
+    """The executed segments as the kinematic check reads a mock's: a physical hand that
+    closed on something counts as closed (its fingers stop on the part, short of the
+    closure the mock reports)."""
+    out = []
+    for r in runs:
+        seg = r.executed()
+        if seg.closure is not None and r.gripper is not None and r.gripper.get("contact"):
+            seg = replace(seg, closure=np.ones_like(seg.closure))
+        out.append(seg)
+    return out
+
+
+def _judge_physical(
+    res: RunResources,
+    record: RunRecord,
+    report: dict[str, Any],
+    state: dict[str, Any],
+    runs: list[SegmentRun],
+    error: BaseException | None,
+):
+    """The physics world's verdict (``sim_check``), the kinematic check of the same joint
+    log beside it (``kinematic_check``), and the world's summary (``physics``)."""
+    from yoeo_robot.simcheck import check_in_sim
+
+    physical = state["physical"]
+    physical.finish()
+    placed = state["capture"].truth.placed
+    check = physical.judge(res.task.target_class, runs, error)
+    kinematic = check_in_sim(res.task.target_class, placed, _as_kinematic(runs), res.robot.fk)
+    report["sim_check"] = {"world": "physics", **check.to_dict()}
+    report["kinematic_check"] = kinematic.to_dict()
+    report["physics"] = physical.summary()
+    verdict = report["sim_check"]
+    record.attempt(lambda: record.write_json("sim_check.json", verdict, key="sim_check"))
+    if physical.recorder is not None:
+        timeline = physical.recorder.timeline()
+        record.attempt(
+            lambda: record.write_with("physics_timeline.csv", timeline.write_csv, key="timeline")
+        )
+    state["physics_check"] = check
+    return check
 
 
 def _finish(

@@ -14,6 +14,11 @@ Each trial ends one of three ways (its ``outcome``):
   executes nothing; a target class without a simulated check): never counted a success;
 - ``failed``: a stage failed (the check among them).
 
+In the physics world (``--world physics``) the check is the physical one; the summary then
+also counts the physical failures by kind (``physical_failures``: missed_grasp, slipped,
+collided, stalled, over_torque, not_executed) and lists the trials where the kinematic check
+of the same joint log says otherwise (``checks_disagree``).
+
 A batch *passes* when its success rate reaches ``min_success`` (1.0 unless given: every
 trial succeeded); ``yoeo-robot run --trials`` exits 1 when it does not.
 """
@@ -100,6 +105,23 @@ def summarize_trials(
                 "run_dir": r.get("run_dir"),
             }
         )
+    physical: dict[str, int] = {}
+    disagree = []
+    for r in reports:
+        check, kinematic = r.get("sim_check") or {}, r.get("kinematic_check")
+        if check.get("world") != "physics":
+            continue
+        if check.get("success") is False:
+            kind = str(check.get("category"))
+            physical[kind] = physical.get(kind, 0) + 1
+        if kinematic is not None and kinematic.get("success") != check.get("success"):
+            disagree.append(
+                {
+                    "source": r.get("source"),
+                    "physics": {k: check.get(k) for k in ("success", "category", "message")},
+                    "kinematic": {k: kinematic.get(k) for k in ("success", "message")},
+                }
+            )
     latency = [
         r["capture_to_first_command_ms"] for r in reports if "capture_to_first_command_ms" in r
     ]
@@ -126,6 +148,11 @@ def summarize_trials(
         "passed": n > 0 and successes >= required * n - 1e-9,
         "failures_by_stage": by_stage,
         "failures": failures,
+        **(
+            {"physical_failures": physical, "checks_disagree": disagree}
+            if any((r.get("sim_check") or {}).get("world") == "physics" for r in reports)
+            else {}
+        ),
         "capture_to_first_command_ms": _stats(latency),
         "stage_ms": stage_ms,
         "network_ms": _stats([v for v in network if v is not None]),
@@ -197,6 +224,7 @@ def run_trials(
                 "category": r.get("failure_category"),
                 "capture_to_first_command_ms": r.get("capture_to_first_command_ms"),
                 "sim_check": r.get("sim_check"),
+                **({"kinematic_check": r["kinematic_check"]} if "kinematic_check" in r else {}),
                 "error": r.get("error"),
                 "run_dir": r.get("run_dir"),
             }
