@@ -134,3 +134,22 @@ def test_with_the_arm_clear_the_view_is_the_object_view(scene):
             err_msg=name,
         )
     np.testing.assert_allclose(view.part_t, plain.part_t, atol=1e-9)
+
+
+def test_the_arm_mask_with_a_labs_camera_errors():
+    from yoeo_robot.sim.lab import LabErrorSpec
+
+    world = default_world(3, lab=LabErrorSpec())
+    assert world.true_depth_intrinsics != world.depth_intrinsics
+    placed = place_object(world, "cabinet", np.random.default_rng(1))
+    physics = PhysicsWorld.build(placed=placed, table=world.table)
+    n = _every(world)
+    _, frame = render_physical_view(world, physics, placed, np.random.default_rng(2), n)
+    state = placed_at_state(placed, physics)
+    _, plain = render_object_view(world, state, np.random.default_rng(2), n)
+    assert frame.intrinsics == world.depth_intrinsics  # the nominal camera is reported
+    mask = arm_pixel_mask(frame, arm_meshes(physics), intrinsics=world.true_depth_intrinsics)
+    depth, plain_depth = frame.depth_clean_m, plain.depth_clean_m
+    nearer = (depth > 0) & ((plain_depth == 0) | (depth < plain_depth - 1e-6))
+    assert mask.sum() > 2000
+    np.testing.assert_array_equal(mask, nearer)

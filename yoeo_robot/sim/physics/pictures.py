@@ -149,7 +149,9 @@ def draw_physical_run(
                 np.random.default_rng(_VIEW_SEED),
                 noise=DepthNoise.none(),
             )
-            arm = arm_pixel_mask(frame, arm_meshes(physics))
+            arm = arm_pixel_mask(
+                frame, arm_meshes(physics), intrinsics=sim_world.true_depth_intrinsics
+            )
             joint = physics.object_joint(k) if k is not None else None
         views.append((mark, moment_image(frame, arm, target_parts), frame.object_mask | arm, joint))
     r0, r1, c0, c1 = _crop([v[2] for v in views], views[0][1].shape[:2])

@@ -25,6 +25,7 @@ from yoeo_robot.errors import InputError
 if TYPE_CHECKING:
     import trimesh
 
+    from yoeo_robot.camera import CameraIntrinsics
     from yoeo_robot.scene import Scene
     from yoeo_robot.sim.physics.world import PhysicsWorld
     from yoeo_robot.sim.world import PlacedObject, SimWorld
@@ -172,13 +173,23 @@ def render_physical_view(
     return scene, frame
 
 
-def arm_pixel_mask(frame: RGBDFrame, meshes: Sequence[trimesh.Trimesh]) -> np.ndarray:
+def arm_pixel_mask(
+    frame: RGBDFrame,
+    meshes: Sequence[trimesh.Trimesh],
+    *,
+    intrinsics: CameraIntrinsics | None = None,
+) -> np.ndarray:
     """(H,W) True where ``frame`` shows one of ``meshes`` (base frame, e.g.
     :func:`arm_meshes` at the frame's state): the meshes alone are cast along the frame's
-    rays and a pixel is theirs when their hit is the surface the frame rendered there."""
+    rays and a pixel is theirs when their hit is the surface the frame rendered there.
+
+    ``intrinsics``: the camera the frame was rendered with; with a lab's errors that is
+    ``SimWorld.true_depth_intrinsics`` (the frame reports the nominal one). Default: the
+    frame's own.
+    """
     import open3d as o3d
 
-    K = frame.intrinsics
+    K = intrinsics or frame.intrinsics
     depth = np.asarray(frame.depth_clean_m, dtype=np.float64).reshape(-1)
     if not meshes:
         return np.zeros((K.height, K.width), dtype=bool)
