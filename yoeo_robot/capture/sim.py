@@ -14,7 +14,7 @@ for the check after execution; nothing downstream of the capture reads it.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -170,8 +170,12 @@ def render_sim_capture(
     *,
     n_points: int | None = None,
     threads: int = 0,
+    distractors: Sequence = (),
 ) -> Capture:
     """The tripod camera's view of a scene from :func:`make_sim_scene`.
+
+    ``distractors``: more meshes in the view (base frame; unlabelled), e.g. the physics
+    world's arm where it stands.
 
     The cloud is the whole view (table and object, camera frame [m]): every valid depth
     pixel, or ``n_points`` of them drawn at random; the capture carries its labels
@@ -184,7 +188,13 @@ def render_sim_capture(
     # every pixel is equally likely, as when a real sensor's cloud is thinned out
     every = world.depth_intrinsics.width * world.depth_intrinsics.height
     scene, frame = render_object_view(
-        world, placed, rng, n_points or every, sampling="random", threads=threads
+        world,
+        placed,
+        rng,
+        n_points or every,
+        sampling="random",
+        threads=threads,
+        distractors=distractors,
     )
     K = frame.intrinsics.matrix
     size = (frame.intrinsics.width, frame.intrinsics.height)

@@ -13,6 +13,7 @@ from pydantic import Field
 
 from yoeo_robot.config import StrictModel, load_yaml_model
 from yoeo_robot.segmentation.base import SegmentationConfig
+from yoeo_robot.sim.lab import LabErrorSpec
 
 __all__ = [
     "MODES",
@@ -103,6 +104,13 @@ class PlanningConfig(StrictModel):
 
 class SimConfig(StrictModel):
     """The simulated workspace (``--source sim``)."""
+
+    lab: LabErrorSpec = Field(
+        default_factory=LabErrorSpec,
+        description="a lab's errors in the physics world (arm kinematics, camera, depth, "
+        "object physics), drawn per world seed; each spread can be set to 0. The "
+        "kinematic world is exact.",
+    )
 
     world_seed: int = Field(default=0, ge=0, description="the simulated workspace's seed")
     points: int | None = Field(

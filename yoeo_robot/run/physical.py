@@ -51,6 +51,13 @@ class PhysicalRun:
     aimed: int | None = None
     segments: dict[str, list[float]] = field(default_factory=dict)
 
+    def arm_meshes(self) -> list:
+        """The arm and fingers where they stand now (trimesh meshes, base frame), for the
+        camera: in this world the arm occludes what it stands in front of."""
+        from yoeo_robot.sim.physics.render import arm_meshes
+
+        return arm_meshes(self.world)
+
     def follow(self, part: int | None) -> None:
         """Record a timeline of ``part`` from now on (every control tick)."""
         from yoeo_robot.sim.physics.timeline import TimelineRecorder

@@ -250,7 +250,8 @@ def _perceive_and_plan(
             record.event("connect", "arm", id=stages.check_arm(res, physical.arm))
 
     with timer.stage("capture", source=config.source):
-        capture = stages.capture_view(config, res, sim_scene)
+        arm = () if "physical" not in state else state["physical"].arm_meshes()
+        capture = stages.capture_view(config, res, sim_scene, arm_meshes=arm)
         state["capture"] = capture
         stages.check_camera(capture, res)
         record.in_background(lambda: record_capture(record, capture))
@@ -262,7 +263,9 @@ def _perceive_and_plan(
             )
 
     with timer.stage("segment", method=config.segmentation.method):
-        segmentation = stages.segment(config, capture, res)
+        # the arm can be in a real camera's view and in the physics world's
+        arm_in_view = config.mode == "real" or "physical" in state
+        segmentation = stages.segment(config, capture, res, arm_q=q_start if arm_in_view else None)
         state["segmentation"] = segmentation
         record.in_background(lambda: record_segmentation(record, segmentation))
         report["segmentation"] = segmentation_summary(segmentation)

@@ -174,7 +174,9 @@ def prepare(config: RunConfig, record: RunRecord | None = None) -> RunResources:
     if spec.kind == "sim":
         from yoeo_robot.sim.world import default_world
 
-        world = timed("world", lambda: default_world(config.sim.world_seed))
+        # the physics world has a lab's errors; the kinematic one is exact
+        lab = config.sim.lab if config.sim.world == "physics" and config.mode == "mock" else None
+        world = timed("world", lambda: default_world(config.sim.world_seed, lab=lab))
     calibration, calibration_path = timed(
         "calibration", lambda: _load_calibration(config, world, robot.name)
     )

@@ -9,7 +9,7 @@ the plan and its checks are in the robot base frame.
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
@@ -148,8 +148,11 @@ def sim_scene(config: RunConfig, res: RunResources, q_start: np.ndarray) -> SimS
     return SimScene(seed, target_class, world, placed, states)
 
 
-def capture_view(config: RunConfig, res: RunResources, scene: SimScene | None) -> Capture:
-    """One view from the run's source (camera frame [m]); a sim source renders ``scene``."""
+def capture_view(
+    config: RunConfig, res: RunResources, scene: SimScene | None, *, arm_meshes: Sequence = ()
+) -> Capture:
+    """One view from the run's source (camera frame [m]); a sim source renders ``scene``
+    (with ``arm_meshes`` in front of it: the physics world's arm, base frame)."""
     from yoeo_robot.capture.base import parse_source
 
     spec = parse_source(config.source)
@@ -164,6 +167,7 @@ def capture_view(config: RunConfig, res: RunResources, scene: SimScene | None) -
             scene.seed,
             scene.target_class,
             n_points=config.sim.points,
+            distractors=arm_meshes,
         )
     if spec.kind == "file":
         from yoeo_robot.capture.file import capture_from_file
@@ -189,12 +193,26 @@ def check_camera(capture: Capture, res: RunResources) -> None:
         )
 
 
-def segment(config: RunConfig, capture: Capture, res: RunResources) -> Segmentation:
-    """Cut the object out of the view: the table plane and the object's points and box."""
+def segment(
+    config: RunConfig, capture: Capture, res: RunResources, arm_q: np.ndarray | None = None
+) -> Segmentation:
+    """Cut the object out of the view: the table plane and the object's points and box.
+
+    ``arm_q``: the arm's joint angles at the capture [rad] when the arm can be in the view
+    (a real camera, the physics world); its points then join no cluster
+    (:mod:`yoeo_robot.segmentation.self_filter`)."""
     from yoeo_robot.segmentation import segment_tabletop
 
     seg_config = config.segmentation
     rng = np.random.default_rng([config.seed, 101])
+    veil = capture.veil
+    if arm_q is not None and seg_config.arm_margin_m is not None:
+        from yoeo_robot.segmentation.self_filter import arm_point_mask
+
+        arm = arm_point_mask(
+            capture.points, res.base_T_camera, res.robot, arm_q, seg_config.arm_margin_m
+        )
+        veil = arm if veil is None else (np.asarray(veil, dtype=bool) | arm)
     if seg_config.method == "text":
         from yoeo_robot.segmentation.text import detect_object_pixels
 
@@ -205,13 +223,11 @@ def segment(config: RunConfig, capture: Capture, res: RunResources) -> Segmentat
             seg_config,
             rng=rng,
             candidates=mask,
-            veil=capture.veil,
+            veil=veil,
             method="text",
         )
         return replace(result, detection=detection)
-    return segment_tabletop(
-        capture.points, res.base_T_camera, seg_config, rng=rng, veil=capture.veil
-    )
+    return segment_tabletop(capture.points, res.base_T_camera, seg_config, rng=rng, veil=veil)
 
 
 def perceive(

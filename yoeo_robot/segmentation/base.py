@@ -83,6 +83,13 @@ class SegmentationConfig(StrictModel):
         description="clusters over the object's footprint (seen from above) within this join it",
     )
     min_cluster_points: int = Field(default=150, ge=1)
+    arm_margin_m: float | None = Field(
+        default=0.04,
+        ge=0.0,
+        le=0.2,
+        description="points within this of the arm's collision model (at its measured pose) "
+        "are the arm's and join no cluster; None keeps them (see segmentation.self_filter)",
+    )
     prompt: str | None = Field(default=None, description="text segmenter: what to look for")
     text_model_dir: str | None = Field(
         default=None, description="text segmenter: folder holding the detector's weights"
