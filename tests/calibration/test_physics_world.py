@@ -1,0 +1,115 @@
+"""``calibrate --mock-arm --world physics``: a MuJoCo arm in a world with a lab's errors.
+
+The board is drawn where the physics arm's tool truly is (its MuJoCo tool site, which
+carries the encoder offsets and link lengths), the images through the camera's true
+intrinsics; the calibration works from the encoder readings and the nominal camera, as a
+lab's does, and is measured against the true camera pose.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from yoeo_robot.sim.lab import LabErrorSpec
+from yoeo_robot.sim.world import default_world
+
+
+def _run(*args: str, capsys) -> tuple[int, str]:
+    from yoeo_robot.cli.app import main
+
+    capsys.readouterr()
+    try:
+        main(list(args))
+        code = 0
+    except SystemExit as exc:
+        code = int(exc.code or 0)
+    captured = capsys.readouterr()
+    return code, captured.out + captured.err
+
+
+def test_physics_world_calibrates_against_the_truth_with_the_physics_arm(tmp_path, capsys):
+    out = tmp_path / "camera_to_base.yaml"
+    code, text = _run(
+        "calibrate",
+        "--mock-arm",
+        "--world",
+        "physics",
+        "--seed",
+        "3",
+        "--count",
+        "10",
+        "--out",
+        str(out),
+        "--json",
+        capsys=capsys,
+    )
+    assert code == 0, text
+    report = json.loads([line for line in text.splitlines() if line.startswith("{")][-1])
+    assert report["samples"] >= 8
+    truth = default_world(3).base_T_camera  # the lab's errors do not move the camera
+    T = np.array(report["camera_to_base"])
+    assert 1e3 * np.linalg.norm(T[:3, 3] - truth[:3, 3]) == pytest.approx(
+        report["error_mm"], abs=1e-3
+    )
+    # a lab's errors leave millimetres, not the simulation's tenths nor centimetres
+    assert 0.3 < report["error_mm"] < 30.0 and report["error_deg"] < 2.0
+    from yoeo_robot.calibration.result import load_calibration
+
+    loaded = load_calibration(out, expect_camera="sim-tripod", expect_robot="j2n6s300")
+    assert loaded.robot_id == "physics"
+    # the camera reports (and the calibration records) the nominal intrinsics
+    assert loaded.camera.intrinsics == default_world(3).intrinsics
+
+
+def test_the_exact_physics_arm_calibrates_like_the_kinematic_world(tmp_path):
+    """Without a lab's errors the physics arm's tool site is the planner's FK: the
+    calibration is as good as the kinematic world's (what is left is image noise)."""
+    from yoeo_robot.calibration.board import load_board
+    from yoeo_robot.calibration.poses import default_poses
+    from yoeo_robot.calibration.session import calibrate, open_rig
+
+    board = load_board("board")
+    targets = default_poses(board, count=8)
+    with open_rig(
+        mock_arm=True,
+        driver_config=None,
+        camera_spec=None,
+        board=board,
+        seed=1,
+        world="physics",
+        lab=LabErrorSpec.zero(),
+    ) as rig:
+        assert rig.arm.backend_name == "physics"
+        outcome = calibrate(rig, board, targets=targets, out_path=tmp_path / "c.yaml")
+    assert outcome.calibration.simulation["error_mm"] < 1.5
+    assert outcome.calibration.simulation["error_deg"] < 0.1
+
+
+def test_world_option_is_checked(tmp_path, capsys):
+    out = str(tmp_path / "c.yaml")
+    code, text = _run("calibrate", "--mock-arm", "--world", "physic", "--out", out, capsys=capsys)
+    assert code == 2 and "physic" in text
+    code, text = _run(
+        "calibrate", "--from-samples", str(tmp_path), "--world", "physics", "--out", out,
+        capsys=capsys,
+    )  # fmt: skip
+    assert code == 2 and "--world" in text
+
+
+def test_a_lab_is_only_for_the_physics_world():
+    from yoeo_robot.calibration.board import load_board
+    from yoeo_robot.calibration.session import open_rig
+    from yoeo_robot.errors import UsageError
+
+    with pytest.raises(UsageError):
+        with open_rig(
+            mock_arm=True,
+            driver_config=None,
+            camera_spec=None,
+            board=load_board("board"),
+            lab=LabErrorSpec(),
+        ):
+            pass
