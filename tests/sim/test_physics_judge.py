@@ -84,13 +84,18 @@ def test_nothing_under_the_fingers_when_they_closed_is_a_missed_grasp():
 
 
 def test_a_hard_contact_is_a_collision_even_when_the_part_moved():
-    check = _judge(0.19, [True] * 500, force=250.0)
+    check = _judge(0.19, [True] * 500, force=400.0)
     assert (check.success, check.category) == (False, "collided")
 
 
-def test_a_torque_stop_is_over_torque():
+def test_a_torque_stop_is_over_torque_in_the_motion_and_a_collision_before_it():
     check = _judge(0.01, [True] * 500, stop_reason="torque")
     assert (check.success, check.category) == (False, "over_torque")
+    placed = _placed("slider_drawer")
+    blocked = judge_physical(
+        "slider_drawer", placed, [0.0], [0.0], aimed_part=0, stop_reason="torque"
+    )
+    assert (blocked.success, blocked.category) == (False, "collided")
 
 
 def test_revolute_parts_are_judged_in_degrees():

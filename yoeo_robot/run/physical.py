@@ -49,6 +49,7 @@ class PhysicalRun:
     joints_start: np.ndarray
     recorder: Any = None
     aimed: int | None = None
+    target_class: str = ""
     segments: dict[str, list[float]] = field(default_factory=dict)
 
     def arm_meshes(self) -> list:
@@ -58,11 +59,13 @@ class PhysicalRun:
 
         return arm_meshes(self.world)
 
-    def follow(self, part: int | None) -> None:
-        """Record a timeline of ``part`` from now on (every control tick)."""
+    def follow(self, part: int | None, target_class: str) -> None:
+        """Record a timeline of ``part`` (of the task's ``target_class``) from now on
+        (every control tick)."""
         from yoeo_robot.sim.physics.timeline import TimelineRecorder
 
         self.aimed = part
+        self.target_class = target_class
         self.recorder = TimelineRecorder(self.world, part)
         self.arm.tick_listeners.append(self.recorder.sample)
 
@@ -106,6 +109,27 @@ class PhysicalRun:
             motion_window_s=None if motion is None else (motion[0], motion[1]),
             stop_reason=getattr(error, "reason", None),
             motion_completed=completed,
+        )
+
+    def draw(self, path, *, title: str = "") -> None:
+        """The run's physics picture (:func:`~yoeo_robot.sim.physics.pictures.
+        draw_physical_run`): the scene at :data:`MOMENTS`, the part's joint against its
+        threshold and the finger force over time."""
+        from yoeo_robot.sim.physics.pictures import draw_physical_run
+        from yoeo_robot.simcheck import CRITERIA
+
+        timeline = self.recorder.timeline()
+        criteria = CRITERIA.get(self.target_class)
+        draw_physical_run(
+            path,
+            self.scene.world,
+            self.world,
+            self.scene.placed,
+            timeline,
+            moments=[m for m in MOMENTS if any(k.name == m for k in timeline.marks)],
+            threshold=None if criteria is None else float(criteria.min_motion),
+            segments=[(name, times[0]) for name, times in self.segments.items()],
+            title=title,
         )
 
     def summary(self) -> dict[str, Any]:

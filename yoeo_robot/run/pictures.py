@@ -479,6 +479,14 @@ def write_run_pictures(
                 lambda tmp: save_run_png(tmp, picture, title=title),
                 key="picture",
             )
+            physical = state.get("physical")
+            if physical is not None and physical.recorder is not None:
+                # the physical scene before the grasp, at it and at the end; joint and force
+                record.write_with(
+                    "physics.png",
+                    lambda tmp: physical.draw(tmp, title=title),
+                    key="physics_picture",
+                )
         if config.rerun:
             log_rerun(config.rerun, picture, name=f"yoeo-robot {task_name}")
             report["rerun"] = str(config.rerun)

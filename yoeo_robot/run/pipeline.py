@@ -377,7 +377,8 @@ def _execute_and_check(
     if physical is not None:
         from yoeo_robot.run.physical import aimed_part
 
-        physical.follow(aimed_part(res.task.target_class, capture.truth.placed, plan, res.robot.fk))
+        target = res.task.target_class
+        physical.follow(aimed_part(target, capture.truth.placed, plan, res.robot.fk), target)
     with timer.stage("execute", segments=len(plan.segments)):
         from yoeo_robot.run.execute import execute_plan
 

@@ -16,8 +16,9 @@ torques, tick by tick (:class:`~yoeo_robot.sim.physics.timeline.PhysicsTimeline`
 A failure gets one category (:data:`FAILURE_KINDS`), the first that applies:
 
 ============  ======================================================================
-over_torque   the driver stopped the arm at its joint-torque limit (exit 5)
-collided      a contact force above the bound (the arm struck the object or table)
+over_torque   the driver stopped the arm at its joint-torque limit during the motion
+collided      the arm was blocked before the motion (stopped at its torque limit on the
+              way to the grasp), or a contact force above the bound (a strike)
 missed_grasp  when the gripper had closed, no finger touched the part
 slipped       held at the grasp, but the hand lost the part during the motion
 stalled       held, yet the part did not travel far enough (blocked, stuck, too far)
@@ -55,10 +56,11 @@ class PhysicsCriteria:
 
     Attributes:
         max_contact_force_n: largest normal force of any arm or finger contact with the
-            object or the table [N]. The arm pushing at its torque limits reaches about 50 N
-            at the tool (30.5 N m over the 0.6 m of the shoulder-to-tool lever; 6.8 N m over
-            the 0.16 m hand), and the hand squeezes with 40 N: a contact above 100 N is an
-            impact, not a push or a grip.
+            object [N]. The arm pushing at its torque limits reaches about 50 N at the tool
+            (30.5 N m over the 0.6 m of the shoulder-to-tool lever; 6.8 N m over the 0.16 m
+            hand); the hand squeezes with 40 N, and in this model a squeezing finger's
+            contact peaks near 100 N for a moment (a scripted knob pull: 104 N). Above 250 N
+            is a strike, not a push or a grip.
         min_hold_share: least share of the motion's ticks with a finger on the part: the part
             moved because the hand moved it, not because it was knocked (0.8: a finger may roll
             off and back on a round handle for a moment).
@@ -67,7 +69,7 @@ class PhysicsCriteria:
             ticks: longer than a finger rolling over an edge).
     """
 
-    max_contact_force_n: float = 100.0
+    max_contact_force_n: float = 250.0
     min_hold_share: float = 0.8
     max_lost_contact_s: float = 0.2
 
@@ -238,6 +240,14 @@ def judge_physical(
         peak_torque_ratio=peak_torque,
     )
     press = target_class in PRESS_CLASSES
+    if stop_reason == "torque" and motion_window_s is None:
+        return PhysicsCheck(
+            False,
+            "collided",
+            f"the arm was blocked before the motion (stopped at its torque limit); the "
+            f"{target_class} moved {amount(motion)}",
+            **common,
+        )
     if stop_reason == "torque":
         return PhysicsCheck(
             False,
