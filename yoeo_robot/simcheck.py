@@ -6,23 +6,37 @@ kinematics of the measured joint angles, base frame). The check then
 1. takes the tool pose at the end of the reach onto the grasp (the gripper closes there)
    and measures its distance to the true grasp feature of every true part of the task's
    class; the nearest part is the one grasped;
-2. drives that part's true joint with the tool while the gripper is closed (kinematically:
-   the tool's displacement projected onto the true joint, a distance along a prismatic
-   axis or an angle about a revolute axis, clipped to the joint's limits), and measures
-   how far the part moved and how far the tool strayed from the part's motion.
+2. drives that part's true joint with the tool (kinematically, clipped to the joint's
+   limits) in one of three ways (:attr:`CheckCriteria.drive`), and measures how far the
+   part moved and how far the tool strayed from the part's motion:
 
-Criteria (:data:`CRITERIA`, by the task's target class):
+   - ``follow``: the part follows the closed hand: the tool's displacement during the
+     motion projected onto the true joint, a distance along a prismatic axis or an angle
+     about a revolute axis;
+   - ``press``: a button pushed by the closed fist (the fingers closed before the
+     approach): the deepest the tool went beyond the button's true face along its press
+     axis, during the reach and the motion (a tool that stops short presses nothing);
+   - ``twist``: a knob turned in the closed hand about its own axis: the tool's rotation
+     about the true axis (its position stays on the axis, so the angle comes from the
+     tool's orientation).
 
-============  ==============================  ==========  ============================
-class         grasp feature (tolerance)       motion      deviation
-============  ==============================  ==========  ============================
-slider_drawer handle or front top edge (2 cm) >= 0.18 m   lateral <= 2 cm
-hinge_lid     free edge (3 cm)                >= 45 deg   radial <= 2 cm
-hinge_handle  apex (2 cm)                     >= 27 deg   radial <= 2 cm
-============  ==============================  ==========  ============================
+Criteria (:data:`CRITERIA`, by the task's target class; each ``min_motion`` is 90 % of the
+shipped task's commanded motion):
+
+============== ================================ ========== ==================== ======
+class          grasp feature (tolerance)        motion     deviation            drive
+============== ================================ ========== ==================== ======
+slider_drawer  handle or front top edge (2 cm)  >= 0.18 m  lateral <= 2 cm      follow
+hinge_lid      free edge (3 cm)                 >= 45 deg  radial <= 2 cm       follow
+hinge_handle   apex (2 cm)                      >= 27 deg  radial <= 2 cm       follow
+hinge_door     handle or free edge (3 cm)       >= 40.5 deg radial <= 2 cm      follow
+slider_button  face centre, across (1 cm)       >= 2.7 mm  lateral <= 5 mm      press
+hinge_knob     centre (1 cm)                    >= 81 deg  off-axis <= 1 cm     twist
+============== ================================ ========== ==================== ======
 
 Lateral deviation: the tool's displacement perpendicular to the prismatic axis. Radial
-deviation: change of the tool's distance from the revolute axis. Frames: base frame, m, rad.
+deviation: change of the tool's distance from the revolute axis. Off-axis deviation: the
+tool's displacement across the knob's axis. Frames: base frame, m, rad.
 """
 
 from __future__ import annotations
@@ -52,22 +66,39 @@ class CheckCriteria:
     """What success means for one target class (metres, radians).
 
     Attributes:
-        feature: ``handle_or_front_edge``, ``free_edge`` or ``apex``.
+        feature: ``handle_or_front_edge``, ``free_edge``, ``apex``, ``handle_or_free_edge``,
+            ``face_centre`` or ``centre`` (:func:`grasp_feature_distance`).
         grasp_tolerance_m: largest tool distance from the feature at the grasp.
         min_motion: least joint travel (m for prismatic, rad for revolute).
-        max_deviation_m: largest lateral (prismatic) or radial (revolute) deviation.
+        max_deviation_m: largest lateral (prismatic), radial (revolute, ``follow``) or
+            off-axis (``twist``) deviation.
+        drive: how the tool drives the joint: ``follow``, ``press`` or ``twist`` (see the
+            module docstring).
     """
 
     feature: str
     grasp_tolerance_m: float
     min_motion: float
     max_deviation_m: float
+    drive: str = "follow"
 
+
+BUTTON_PRESS_M = 0.003
+"""How far ``tasks/slider_button.yaml`` presses [m] (its ``motion.distance_m``)."""
 
 CRITERIA: dict[str, CheckCriteria] = {
     "slider_drawer": CheckCriteria("handle_or_front_edge", 0.02, 0.18, 0.02),
     "hinge_lid": CheckCriteria("free_edge", 0.03, float(np.radians(45.0)), 0.02),
     "hinge_handle": CheckCriteria("apex", 0.02, float(np.radians(27.0)), 0.02),
+    # 3 cm as the lid's free edge: the fingers pinch a 2-7 cm thick door's edge or close
+    # round a handle's bar; 2 cm radial as the lid: more and the hand leaves the door's arc
+    "hinge_door": CheckCriteria("handle_or_free_edge", 0.03, float(np.radians(40.5)), 0.02),
+    # 1 cm across: the closed fingertips (about 3 cm across) still cover a 1-2.5 cm
+    # button cap whose centre is 1 cm off; 5 mm sideways and the fist rubs off the cap
+    "slider_button": CheckCriteria("face_centre", 0.01, 0.9 * BUTTON_PRESS_M, 0.005, drive="press"),
+    # 1 cm: the fingers close round a dial of 1.2-2.8 cm radius; a hand whose centre
+    # wanders 1 cm across the axis while turning drags the dial off its spindle
+    "hinge_knob": CheckCriteria("centre", 0.01, float(np.radians(81.0)), 0.01, drive="twist"),
 }
 
 
@@ -164,8 +195,28 @@ def grasp_feature_distance(placed: Any, k: int, feature: str, tool_position: np.
     if feature == "apex":
         # the bar's centre line at the top of the arch (the bar is ey thick)
         return float(np.linalg.norm(local - np.array([0.0, 0.0, ez / 2 - ey / 2])))
+    if feature == "handle_or_free_edge":
+        # a door: its free edge at mid-thickness (y = +ey/2, z = 0) or a handle on it
+        best = _segment_distance(
+            local, np.array([-ex / 2, ey / 2, 0.0]), np.array([ex / 2, ey / 2, 0.0])
+        )
+        for j in obj.descendants(k):
+            if obj.parts[j].class_id not in FIXED_HANDLE_CLASSES:
+                continue
+            Th = placed.base_T_part(j)
+            local_h = Th[:3, :3].T @ (np.asarray(tool_position, dtype=float) - Th[:3, 3])
+            best = min(best, _box_distance(local_h, obj.parts[j].extents))
+        return best
+    if feature == "face_centre":
+        # a button: the distance across its face from the face centre (how far the tool
+        # pushes in along z is the press, measured as the motion)
+        return float(np.linalg.norm(local[:2]))
+    if feature == "centre":
+        # a knob: its box centre, on its rotation axis
+        return float(np.linalg.norm(local))
     raise ValueError(
-        f"unknown grasp feature {feature!r} (valid: handle_or_front_edge, free_edge, apex)"
+        f"unknown grasp feature {feature!r} (valid: handle_or_front_edge, free_edge, apex, "
+        "handle_or_free_edge, face_centre, centre)"
     )
 
 
@@ -200,6 +251,7 @@ def check_in_sim(
         "grasp_tolerance_m": criteria.grasp_tolerance_m,
         "min_motion": criteria.min_motion,
         "max_deviation_m": criteria.max_deviation_m,
+        "drive": criteria.drive,
     }
     reach = _find(segments, "reach")
     if reach is None or len(segments[reach].q_measured) == 0:
@@ -224,12 +276,13 @@ def check_in_sim(
         "criteria": crit,
     }
     start = float(obj.joint_states[k])
-    grasp = _find(segments, "grasp")
+    # the hand that moves the part: closed on it at the grasp, or a fist before the approach
+    closer = _find(segments, "prepare" if criteria.drive == "press" else "grasp")
     motion = _find(segments, "motion")
     closed = (
-        grasp is not None
-        and segments[grasp].closure is not None
-        and float(np.min(segments[grasp].closure)) > 0.3
+        closer is not None
+        and segments[closer].closure is not None
+        and float(np.min(segments[closer].closure)) > 0.3
     )
     if motion is None or len(segments[motion].q_measured) == 0:
         return SimCheck(False, "the task motion was not executed", joint_start=start, **base)
@@ -238,7 +291,34 @@ def check_in_sim(
     axis = np.asarray(axis, dtype=float) / np.linalg.norm(axis)
     lo, hi = float(part.joint.lower), float(part.joint.upper)
     p0 = tools[0]
-    if part.joint.joint_type == JointType.prismatic:
+    if criteria.drive == "press":
+        # how deep the tool went beyond the true face along the press axis (+joint)
+        T = placed.base_T_part(k)
+        face = T[:3, :3] @ np.array([0.0, 0.0, float(part.extents[2]) / 2.0]) + T[:3, 3]
+        reached = np.array([fk(q)[:3, 3] for q in segments[reach].q_measured])
+        depth = float(np.max((np.vstack([reached, tools]) - face) @ axis))
+        along = (tools - p0) @ axis
+        lateral = (tools - p0) - np.outer(along, axis)
+        deviation = float(np.linalg.norm(lateral, axis=1).max())
+        axial = None
+        end = float(np.clip(start + max(depth, 0.0), lo, hi)) if closed else start
+        travel = end - start
+    elif criteria.drive == "twist":
+        # the knob turns with the hand: the twist about the true axis of the tool's
+        # rotation since the motion's start (swing-twist split of its quaternion)
+        from scipy.spatial.transform import Rotation
+
+        rotations = np.array([fk(q)[:3, :3] for q in segments[motion].q_measured])
+        quats = Rotation.from_matrix(rotations @ rotations[0].T).as_quat()  # x, y, z, w
+        twist = 2.0 * np.arctan2(quats[:, :3] @ axis, quats[:, 3])
+        angle = np.unwrap(np.mod(twist + np.pi, 2.0 * np.pi) - np.pi)
+        moved = tools - p0
+        across = moved - np.outer(moved @ axis, axis)
+        deviation = float(np.linalg.norm(across, axis=1).max())
+        axial = float(np.abs(moved @ axis).max())
+        end = float(np.clip(start + angle[-1], lo, hi)) if closed else start
+        travel = abs(end - start)
+    elif part.joint.joint_type == JointType.prismatic:
         along = (tools - p0) @ axis
         lateral = (tools - p0) - np.outer(along, axis)
         deviation = float(np.linalg.norm(lateral, axis=1).max())
@@ -275,15 +355,21 @@ def check_in_sim(
             f"of part {k} (tolerance {criteria.grasp_tolerance_m * 100:.0f} cm)"
         )
     if not closed:
-        failures.append("the gripper was not closed during the motion")
+        failures.append(
+            "the fist was not closed for the press"
+            if criteria.drive == "press"
+            else "the gripper was not closed during the motion"
+        )
     if travel < criteria.min_motion:
         limit = " (joint limit)" if np.isclose(end, hi) or np.isclose(end, lo) else ""
         failures.append(f"moved {shown:.3g} {unit}{limit}, needs {need:.3g} {unit}")
     if deviation > criteria.max_deviation_m:
-        what = "lateral" if joint_kind == "prismatic" else "radial"
+        what = {"press": "lateral", "twist": "off-axis"}.get(
+            criteria.drive, "lateral" if joint_kind == "prismatic" else "radial"
+        )
         failures.append(
             f"{what} deviation {deviation * 100:.1f} cm "
-            f"(limit {criteria.max_deviation_m * 100:.0f} cm)"
+            f"(limit {criteria.max_deviation_m * 100:.2g} cm)"
         )
     if failures:
         return SimCheck(False, "; ".join(failures), **result)

@@ -108,5 +108,5 @@ def test_a_lid_lifted_on_its_true_hinge(world):
 
 
 def test_classes_without_criteria(drawer):
-    check = check_in_sim("hinge_knob", drawer, [], point_fk)
+    check = check_in_sim("slider_lid", drawer, [], point_fk)
     assert check.success is None and "no simulated check" in check.message
