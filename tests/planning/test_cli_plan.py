@@ -90,7 +90,7 @@ def test_unknown_task_lists_known(tmp_path):
     parts = _write_parts(tmp_path / "parts.json", example("drawer").parts)
     result = run_cli("plan", "--task", "drawr", "--parts", str(parts))
     assert result.returncode == 3
-    assert "known: drawer, hinge_door" in result.stderr
+    assert "known: drawer, hinge_handle" in result.stderr
 
 
 def test_bad_inputs_exit_3(tmp_path):

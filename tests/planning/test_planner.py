@@ -17,6 +17,7 @@ from yoeo_robot.planning.task import load_task
 from yoeo_robot.planning.timing import PHASES
 
 TASKS = Path(__file__).resolve().parents[2] / "tasks"
+UNSHIPPED_TASKS = Path(__file__).resolve().parents[2] / "unshipped_tasks"
 CASES = [
     ("drawer", "drawer"),
     ("drawer", "drawer_no_handle"),
@@ -28,9 +29,13 @@ CASES = [
 ]
 
 
+def _tasks_dir(task_name: str) -> Path:
+    return TASKS if (TASKS / f"{task_name}.yaml").exists() else UNSHIPPED_TASKS
+
+
 def _plan(robot, task_name, example_name, **kwargs):
     scene = example(example_name)
-    task = load_task(task_name, TASKS)
+    task = load_task(task_name, _tasks_dir(task_name))
     return plan_task(
         task, list(scene.parts), robot, robot.home_q, object_box=scene.object_box, **kwargs
     )
@@ -39,7 +44,7 @@ def _plan(robot, task_name, example_name, **kwargs):
 @pytest.mark.parametrize(("task_name", "example_name"), CASES)
 def test_each_shipped_task_plans(robot, task_name, example_name):
     plan = _plan(robot, task_name, example_name)
-    task = load_task(task_name, TASKS)
+    task = load_task(task_name, _tasks_dir(task_name))
     names = [s.name for s in plan.segments]
     assert names[0] == "prepare" and names[-1] == "retreat"
     assert names.index("approach") < names.index("reach") < names.index("motion")

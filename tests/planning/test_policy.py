@@ -14,6 +14,7 @@ from yoeo_robot.planning.policy import choose_target, find_handle, resolve_task_
 from yoeo_robot.planning.task import load_task
 
 TASKS = Path(__file__).resolve().parents[2] / "tasks"
+UNSHIPPED_TASKS = Path(__file__).resolve().parents[2] / "unshipped_tasks"
 
 
 def test_highest_score_or_explicit_index():
@@ -55,7 +56,7 @@ def test_handle_on_the_front_is_used_else_the_top_edge():
 
 
 def test_vertical_bar_closes_horizontally():
-    task = load_task("hinge_door", TASKS)
+    task = load_task("hinge_door", UNSHIPPED_TASKS)
     parts = list(example("hinge_door").parts)
     poses = resolve_task_poses(task, parts, 0)
     assert poses.handle_index == 1

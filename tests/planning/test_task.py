@@ -10,8 +10,9 @@ from yoeo_robot.config.paths import bundled_dir
 from yoeo_robot.errors import ConfigError
 from yoeo_robot.planning.task import known_tasks, load_task
 
-SHIPPED = ["drawer", "hinge_door", "hinge_handle", "hinge_knob", "hinge_lid", "slider_button"]
+SHIPPED = ["drawer", "hinge_handle", "hinge_knob", "hinge_lid"]
 REPO_TASKS = Path(__file__).resolve().parents[2] / "tasks"
+UNSHIPPED_TASKS = Path(__file__).resolve().parents[2] / "unshipped_tasks"
 
 
 def test_shipped_tasks_load_and_are_bundled():
@@ -26,8 +27,8 @@ def test_shipped_tasks_load_and_are_bundled():
     assert drawer.handle is not None and drawer.handle.grasp.closing_across_bar
     assert load_task("hinge_lid", REPO_TASKS).motion.angle_deg == pytest.approx(50.0)
     assert load_task("hinge_handle", REPO_TASKS).motion.direction == "up"
-    assert load_task("hinge_door", REPO_TASKS).motion.angle_deg == pytest.approx(45.0)
-    assert load_task("slider_button", REPO_TASKS).motion.distance_m == pytest.approx(0.008)
+    assert load_task("hinge_door", UNSHIPPED_TASKS).motion.angle_deg == pytest.approx(45.0)
+    assert load_task("slider_button", UNSHIPPED_TASKS).motion.distance_m == pytest.approx(0.003)
     assert load_task("hinge_knob", REPO_TASKS).motion.angle_deg == pytest.approx(90.0)
 
 

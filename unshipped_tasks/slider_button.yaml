@@ -1,8 +1,12 @@
-# Press a button by 8 mm with the closed hand.
+# NOT SHIPPED (run it with --tasks-dir unshipped_tasks): the network never finds a button
+# (seg IoU 0 %: a button is 5-7 of a view's 2048 points; 0 of 9 simulated scenes). The check
+# is yoeo_robot.simcheck.CRITERIA["slider_button"].
+# Press a button by 3 mm with the closed hand: a full stroke of an appliance push button
+# (their caps travel 1.5-4 mm; the procedural buttons travel 1.2-6.4 mm).
 # Frame: the slider_button's NPCS box: z = outward normal of the button face; the joint is
 # prismatic along -z (pressing).
 name: slider_button
-description: Press a slider_button 8 mm with the closed fingers.
+description: Press a slider_button 3 mm with the closed fingers.
 target_class: slider_button
 grasp:
   point: [0.0, 0.0, 0.5]        # centre of the button face
@@ -12,7 +16,7 @@ pre_grasp_m: 0.08
 motion:
   type: line
   axis: joint                   # -z: into the button
-  distance_m: 0.008
+  distance_m: 0.003             # = yoeo_robot.simcheck.BUTTON_PRESS_M
 gripper:
   before_approach: close        # a fist presses, open fingers would not
   at_grasp: none

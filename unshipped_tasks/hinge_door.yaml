@@ -1,3 +1,9 @@
+# NOT SHIPPED (run it with --tasks-dir unshipped_tasks): in the simulated runs the network
+# never reports the handle on a door (0 of 13 scenes), and without one the free-edge pinch
+# below is out of reach: a procedural microwave's or washer's door is hinged on its left,
+# so its free edge faces the camera side and the hand would have to point back toward the
+# arm (0 of 12 scenes plannable on the true geometry with the handles hidden). The check
+# (yoeo_robot.simcheck.CRITERIA["hinge_door"]) passes with the true parts (--oracle: 5/5).
 # Open a hinged door by 45 deg.
 # Frame: the hinge_door's NPCS box: x parallel to the hinge, y from the hinge edge toward the
 # free edge, z = outward normal of the outer face; opening is a positive rotation about +x.
