@@ -16,7 +16,7 @@ pre_grasp_m: 0.08
 motion:
   type: line
   axis: joint                   # -z: into the button
-  distance_m: 0.003             # = yoeo_robot.simcheck.BUTTON_PRESS_M
+  distance_m: 0.003             # = yoeo_robot.simcheck.BUTTON_PRESS_M (the check needs 90 %)
 gripper:
   before_approach: close        # a fist presses, open fingers would not
   at_grasp: none

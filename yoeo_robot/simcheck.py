@@ -21,18 +21,21 @@ kinematics of the measured joint angles, base frame). The check then
      tool's orientation).
 
 Criteria (:data:`CRITERIA`, by the task's target class; each ``min_motion`` is 90 % of the
-shipped task's commanded motion):
+task's commanded motion):
 
-============== ================================ ========== ==================== ======
-class          grasp feature (tolerance)        motion     deviation            drive
-============== ================================ ========== ==================== ======
-slider_drawer  handle or front top edge (2 cm)  >= 0.18 m  lateral <= 2 cm      follow
-hinge_lid      free edge (3 cm)                 >= 45 deg  radial <= 2 cm       follow
-hinge_handle   apex (2 cm)                      >= 27 deg  radial <= 2 cm       follow
-hinge_door     handle or free edge (3 cm)       >= 40.5 deg radial <= 2 cm      follow
-slider_button  face centre, across (1 cm)       >= 2.7 mm  lateral <= 5 mm      press
-hinge_knob     centre (1 cm)                    >= 81 deg  off-axis <= 1 cm     twist
-============== ================================ ========== ==================== ======
+============== ================================ =========== ================= ======
+class          grasp feature (tolerance)        motion      deviation         drive
+============== ================================ =========== ================= ======
+slider_drawer  handle or front top edge (2 cm)  >= 0.18 m   lateral <= 2 cm   follow
+hinge_lid      free edge (3 cm)                 >= 45 deg   radial <= 2 cm    follow
+hinge_handle   apex (2 cm)                      >= 27 deg   radial <= 2 cm    follow
+hinge_door     handle or free edge (3 cm)       >= 40.5 deg radial <= 2 cm    follow
+slider_button  face centre, across (1 cm)       >= 2.7 mm   lateral <= 5 mm   press
+hinge_knob     centre (1 cm)                    >= 81 deg   off-axis <= 1 cm  twist
+============== ================================ =========== ================= ======
+
+hinge_door and slider_button are not shipped tasks (``unshipped_tasks/``); their criteria
+follow those files (a 45 deg opening, a 3 mm press).
 
 Lateral deviation: the tool's displacement perpendicular to the prismatic axis. Radial
 deviation: change of the tool's distance from the revolute axis. Off-axis deviation: the
@@ -84,13 +87,13 @@ class CheckCriteria:
 
 
 BUTTON_PRESS_M = 0.003
-"""How far ``tasks/slider_button.yaml`` presses [m] (its ``motion.distance_m``)."""
+"""How far ``unshipped_tasks/slider_button.yaml`` presses [m] (its ``motion.distance_m``)."""
 
 CRITERIA: dict[str, CheckCriteria] = {
     "slider_drawer": CheckCriteria("handle_or_front_edge", 0.02, 0.18, 0.02),
     "hinge_lid": CheckCriteria("free_edge", 0.03, float(np.radians(45.0)), 0.02),
     "hinge_handle": CheckCriteria("apex", 0.02, float(np.radians(27.0)), 0.02),
-    # 3 cm as the lid's free edge: the fingers pinch a 2-7 cm thick door's edge or close
+    # 3 cm as the lid's free edge: the fingers pinch a 1.5-7 cm thick door's edge or close
     # round a handle's bar; 2 cm radial as the lid: more and the hand leaves the door's arc
     "hinge_door": CheckCriteria("handle_or_free_edge", 0.03, float(np.radians(40.5)), 0.02),
     # 1 cm across: the closed fingertips (about 3 cm across) still cover a 1-2.5 cm
