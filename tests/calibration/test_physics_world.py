@@ -2,8 +2,9 @@
 
 The board is drawn where the physics arm's tool truly is (its MuJoCo tool site, which
 carries the encoder offsets and link lengths), the images through the camera's true
-intrinsics; the calibration works from the encoder readings and the nominal camera, as a
-lab's does, and is measured against the true camera pose.
+intrinsics; the calibration works from the encoder readings and the camera's reported
+(nominal) intrinsics, as a lab's does, solves the intrinsics from its board views, and is
+measured against the true camera pose.
 """
 
 from __future__ import annotations
@@ -60,8 +61,16 @@ def test_physics_world_calibrates_against_the_truth_with_the_physics_arm(tmp_pat
 
     loaded = load_calibration(out, expect_camera="sim-tripod", expect_robot="j2n6s300")
     assert loaded.robot_id == "physics"
-    # the camera reports (and the calibration records) the nominal intrinsics
+    # the camera reports (and the calibration records) the nominal intrinsics, and beside
+    # them the ones solved from the board views, nearer the true ones
     assert loaded.camera.intrinsics == default_world(3).intrinsics
+    assert report["intrinsics"]["source"] == "solved" and loaded.intrinsics.source == "solved"
+    true = default_world(3, lab=LabErrorSpec()).true_intrinsics
+    nominal = loaded.camera.intrinsics
+    for key in ("fx", "fy"):
+        solved = getattr(loaded.intrinsics.intrinsics, key)
+        assert abs(solved - getattr(true, key)) < abs(getattr(nominal, key) - getattr(true, key))
+    assert report["intrinsics"]["fx"] == pytest.approx(loaded.intrinsics.intrinsics.fx)
 
 
 def test_the_exact_physics_arm_calibrates_like_the_kinematic_world(tmp_path):
@@ -97,6 +106,10 @@ def test_world_option_is_checked(tmp_path, capsys):
         capsys=capsys,
     )  # fmt: skip
     assert code == 2 and "--world" in text
+    code, text = _run(
+        "calibrate", "--mock-arm", "--intrinsics", "guess", "--out", out, capsys=capsys
+    )  # fmt: skip
+    assert code == 2 and "--intrinsics" in text
 
 
 def test_a_lab_is_only_for_the_physics_world():

@@ -171,3 +171,34 @@ def test_poses_file_kinds(tmp_path: Path):
         path.write_text(bad)
         with pytest.raises(ConfigError, match=words):
             load_poses(path, board)
+
+
+def test_the_intrinsics_used_round_trip_in_the_camera_block(tmp_path: Path):
+    from dataclasses import replace
+
+    from yoeo_robot.calibration.result import UsedIntrinsics
+
+    used = UsedIntrinsics(
+        CameraIntrinsics(1280, 720, 915.25, 912.5, 642.0, 361.25), "solved", 0.045, 0.091, 18
+    )
+    path = write_calibration(replace(_calibration(), intrinsics=used), tmp_path / "c.yaml")
+    import yaml
+
+    block = yaml.safe_load(path.read_text())["camera"]["intrinsics"]
+    assert block["source"] == "solved" and block["fx"] == 915.25 and block["width"] == 1280
+    assert block["reprojection_rms_px"] == 0.045
+    loaded = load_calibration(path)
+    assert loaded.intrinsics == used
+    # the camera's own (reported) intrinsics stay as they were
+    assert loaded.camera.intrinsics == _calibration().camera.intrinsics
+
+
+def test_a_calibration_file_without_the_intrinsics_block_loads(tmp_path: Path):
+    import yaml
+
+    path = write_calibration(_calibration(), tmp_path / "c.yaml")
+    data = yaml.safe_load(path.read_text())
+    assert "intrinsics" not in data["camera"]  # as files were written before the block
+    loaded = load_calibration(path, expect_camera="123456")
+    assert loaded.intrinsics is None
+    assert loaded.camera.intrinsics == _calibration().camera.intrinsics

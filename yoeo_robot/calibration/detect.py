@@ -16,7 +16,13 @@ import numpy as np
 from yoeo_robot.calibration.board import Board
 from yoeo_robot.camera import CameraIntrinsics
 
-__all__ = ["BoardDetection", "DetectionConfig", "detect_board", "project_points"]
+__all__ = [
+    "BoardDetection",
+    "DetectionConfig",
+    "detect_board",
+    "fit_board_pose",
+    "project_points",
+]
 
 
 @dataclass(frozen=True)
@@ -122,8 +128,6 @@ def detect_board(
     import cv2
 
     gray = _gray(image)
-    K = intrinsics.matrix
-    dist = None if dist_coeffs is None else np.asarray(dist_coeffs, dtype=np.float64)
     detector = cv2.aruco.CharucoDetector(board.cv_board())
     corners, ids, _, marker_ids = detector.detectBoard(gray)
     empty = BoardDetection(False, None, None, np.zeros((0, 2)), np.zeros(0, np.int64), None)
@@ -137,6 +141,30 @@ def detect_board(
         return _replace(empty, reason=reason)
     corners = corners.reshape(-1, 2).astype(np.float64)
     ids = ids.ravel().astype(np.int64)
+    return fit_board_pose(corners, ids, board, intrinsics, dist_coeffs, config)
+
+
+def fit_board_pose(
+    corners_px: np.ndarray,
+    ids: np.ndarray,
+    board: Board,
+    intrinsics: CameraIntrinsics,
+    dist_coeffs: np.ndarray | None = None,
+    config: DetectionConfig = DetectionConfig(),
+) -> BoardDetection:
+    """Fit the board pose to detected ChArUco corners ``corners_px`` (N,2) [px] with ids
+    ``ids`` (N,) through the camera ``intrinsics`` / ``dist_coeffs``; the acceptance rules
+    of :func:`detect_board` apply (spread, reprojection error, in front of the camera).
+
+    Used by :func:`detect_board`, and to fit the poses of views already detected again
+    with other intrinsics (the ones solved from the views). Never raises for a bad view.
+    """
+    import cv2
+
+    K = intrinsics.matrix
+    dist = None if dist_coeffs is None else np.asarray(dist_coeffs, dtype=np.float64)
+    corners = np.asarray(corners_px, dtype=np.float64).reshape(-1, 2)
+    ids = np.asarray(ids, dtype=np.int64).ravel()
     found = BoardDetection(False, None, None, corners, ids, None)
     if len(ids) < config.min_corners:
         return _replace(

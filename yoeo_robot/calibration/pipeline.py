@@ -1,7 +1,9 @@
 """From samples to a calibration, a comparison of methods, and the check of a calibration.
 
 :func:`usable_samples` applies the bad-input rules (board seen in most views, at least 3
-usable samples); :func:`solve_samples` runs the hand-eye solve and builds the
+usable samples); :func:`board_views` solves the colour intrinsics from those views
+(:mod:`yoeo_robot.calibration.intrinsics`) and fits the board poses with them;
+:func:`solve_samples` runs the hand-eye solve and builds the
 :class:`~yoeo_robot.calibration.result.Calibration`; :func:`compare_methods` solves the same
 samples with every OpenCV method; :func:`check_calibration` measures how well an existing
 calibration predicts the board in new views.
@@ -10,13 +12,20 @@ calibration predicts the board in new views.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from yoeo_robot.calibration.detect import project_points
 from yoeo_robot.calibration.errors import BoardNotVisible, TooFewSamples
-from yoeo_robot.calibration.result import Calibration
+from yoeo_robot.calibration.intrinsics import (
+    DEFAULT_INTRINSICS_MODE,
+    INTRINSICS_MODES,
+    nominal_intrinsics,
+    refit_views,
+    solve_intrinsics,
+)
+from yoeo_robot.calibration.result import Calibration, UsedIntrinsics
 from yoeo_robot.calibration.samples import CalibrationSample, SampleSet, utc_now
 from yoeo_robot.calibration.solve import (
     DEFAULT_METHOD,
@@ -33,6 +42,7 @@ __all__ = [
     "CheckReport",
     "MethodReport",
     "ViewCheck",
+    "board_views",
     "check_calibration",
     "compare_methods",
     "solve_samples",
@@ -81,18 +91,46 @@ def usable_samples(
     return usable
 
 
+def board_views(
+    sample_set: SampleSet, *, intrinsics: str = DEFAULT_INTRINSICS_MODE
+) -> tuple[list[CalibrationSample], UsedIntrinsics]:
+    """The usable samples (:func:`usable_samples`) with their board poses fitted with the
+    intrinsics the solve uses, and those intrinsics.
+
+    ``intrinsics``: ``solve`` (from these views, :func:`~yoeo_robot.calibration.intrinsics.
+    solve_intrinsics`; the nominal ones when it refuses, saying why) or ``nominal`` (the
+    camera's reported ones, the views as detected).
+    """
+    if intrinsics not in INTRINSICS_MODES:
+        raise InputError(
+            f"unknown intrinsics {intrinsics!r} (valid: {', '.join(INTRINSICS_MODES)})",
+            key="intrinsics",
+        )
+    usable = usable_samples(sample_set)
+    detections = [s.detection for s in usable]
+    camera = sample_set.camera
+    if intrinsics == "nominal":
+        return usable, nominal_intrinsics(detections, camera.intrinsics, "--intrinsics nominal")
+    used, refit = solve_intrinsics(
+        detections, sample_set.board, camera.intrinsics, camera.dist_coeffs
+    )
+    return [replace(s, detection=d) for s, d in zip(usable, refit, strict=True)], used
+
+
 def solve_samples(
     sample_set: SampleSet,
     *,
     method: str = DEFAULT_METHOD,
     drop: int = 0,
     samples_dir: str | None = None,
+    intrinsics: str = DEFAULT_INTRINSICS_MODE,
 ) -> tuple[Calibration, HandEyeResult]:
-    """Solve ``base_T_camera`` from the usable samples and build the calibration record
-    (with the error against the truth when the set carries one)."""
+    """Solve ``base_T_camera`` from the usable samples, their board poses fitted with the
+    ``intrinsics`` of :func:`board_views`, and build the calibration record (with the
+    error against the truth when the set carries one)."""
     if method not in METHODS:
         raise InputError(f"unknown method {method!r} (valid: {', '.join(METHODS)})", key="method")
-    usable = usable_samples(sample_set)
+    usable, used = board_views(sample_set, intrinsics=intrinsics)
     result = solve_with_drops(
         [s.base_T_tool for s in usable],
         [s.detection.camera_T_board for s in usable],
@@ -128,6 +166,7 @@ def solve_samples(
         ],
         samples_dir=samples_dir,
         simulation=simulation,
+        intrinsics=used,
     )
     return calibration, result
 
@@ -156,11 +195,15 @@ class MethodReport:
 
 
 def compare_methods(
-    sample_set: SampleSet, *, drop: int = 0, repeats: int = 5
+    sample_set: SampleSet,
+    *,
+    drop: int = 0,
+    repeats: int = 5,
+    intrinsics: str = DEFAULT_INTRINSICS_MODE,
 ) -> list[MethodReport]:
-    """Every OpenCV method on the same usable samples; the solve time is the median of
-    ``repeats`` calls [ms]."""
-    usable = usable_samples(sample_set)
+    """Every OpenCV method on the same usable samples (board poses as :func:`board_views`
+    fits them); the solve time is the median of ``repeats`` calls [ms]."""
+    usable, _ = board_views(sample_set, intrinsics=intrinsics)
     tools = [s.base_T_tool for s in usable]
     views = [s.detection.camera_T_board for s in usable]
     out = []
@@ -249,12 +292,25 @@ def check_calibration(calibration: Calibration, sample_set: SampleSet) -> CheckR
             key="tool_T_board",
         )
     camera_T_base = invert(calibration.base_T_camera)
-    K = sample_set.camera.intrinsics.matrix
+    intrinsics = sample_set.camera.intrinsics
     dist = sample_set.camera.dist_coeffs
+    used = calibration.intrinsics
+    if (
+        used is not None
+        and used.source == "solved"
+        and (used.intrinsics.width, used.intrinsics.height) == (intrinsics.width, intrinsics.height)
+    ):
+        intrinsics = used.intrinsics  # the poses the calibration was solved with
+    K = intrinsics.matrix
     corners = sample_set.board.corners_board()
+    detections = [s.detection for s in sample_set.samples]
+    if intrinsics != sample_set.camera.intrinsics:
+        detections = [
+            d if not d.ok else refit_views([d], sample_set.board, intrinsics, dist)[0]
+            for d in detections
+        ]
     views = []
-    for s in sample_set.samples:
-        d = s.detection
+    for s, d in zip(sample_set.samples, detections, strict=True):
         if not d.ok:
             views.append(ViewCheck(s.name, False, d.reason, None, None, None))
             continue

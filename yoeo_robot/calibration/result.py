@@ -7,6 +7,11 @@ same matrix as ``camera_to_base``. Next to it the file keeps its metadata: camer
 and intrinsics, robot model and id, the board, the method, the sample count, residuals,
 the samples folder, the time it was made, the board's mount found (``tool_T_board``), and
 in simulation the error against the truth.
+
+``camera`` holds the intrinsics the camera reports; its optional ``intrinsics`` block
+(:class:`UsedIntrinsics`) the ones the board poses were computed with: solved from the
+calibration's own board views, or the reported (nominal) ones, with the reprojection RMS.
+Files written before that block existed load without it (``Calibration.intrinsics`` None).
 """
 
 from __future__ import annotations
@@ -16,13 +21,13 @@ import tempfile
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import yaml
 from pydantic import Field, field_validator
 
-from yoeo_robot.camera import CameraInfo
+from yoeo_robot.camera import CameraInfo, CameraIntrinsics
 from yoeo_robot.config import StrictModel, load_yaml_model
 from yoeo_robot.console import console
 from yoeo_robot.errors import ConfigError
@@ -35,6 +40,7 @@ __all__ = [
     "Calibration",
     "CalibrationRecord",
     "ReplacedCalibration",
+    "UsedIntrinsics",
     "arm_id",
     "check_arm_id",
     "load_calibration",
@@ -63,6 +69,78 @@ def _rigid(value: list[list[float]], name: str) -> list[list[float]]:
     return value
 
 
+@dataclass(frozen=True)
+class UsedIntrinsics:
+    """The colour intrinsics the board poses (and so ``base_T_camera``) were computed with.
+
+    Attributes:
+        intrinsics: the pinhole model used [px].
+        source: ``solved`` (from the calibration's board views) or ``nominal`` (the
+            camera's reported ones).
+        reprojection_rms_px: RMS distance of the board corners to their projection, over
+            all views, each view's pose fitted with these intrinsics [px] (None: unknown).
+        nominal_rms_px: the same with the nominal intrinsics [px].
+        views: the board views they were solved or checked on.
+        note: why the nominal ones were used (solve refused, or asked for), else None.
+    """
+
+    intrinsics: CameraIntrinsics
+    source: str
+    reprojection_rms_px: float | None = None
+    nominal_rms_px: float | None = None
+    views: int = 0
+    note: str | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        K = self.intrinsics
+        return {
+            "source": self.source,
+            "fx": round(float(K.fx), 4),
+            "fy": round(float(K.fy), 4),
+            "cx": round(float(K.cx), 4),
+            "cy": round(float(K.cy), 4),
+            "width": int(K.width),
+            "height": int(K.height),
+            "reprojection_rms_px": None
+            if self.reprojection_rms_px is None
+            else round(float(self.reprojection_rms_px), 5),
+            "nominal_rms_px": None
+            if self.nominal_rms_px is None
+            else round(float(self.nominal_rms_px), 5),
+            "views": int(self.views),
+            "note": self.note,
+        }
+
+    def describe(self) -> str:
+        """One line for the user."""
+        K = self.intrinsics
+        values = f"fx {K.fx:.2f}, fy {K.fy:.2f}, cx {K.cx:.2f}, cy {K.cy:.2f} px"
+        rms = ""
+        if self.reprojection_rms_px is not None:
+            rms = f"; reprojection {self.reprojection_rms_px:.4f} px"
+            if self.source == "solved" and self.nominal_rms_px is not None:
+                rms += f" (nominal {self.nominal_rms_px:.4f} px)"
+        if self.source == "solved":
+            head = f"intrinsics solved from {self.views} board views: {values}{rms}"
+        else:
+            head = f"intrinsics nominal (the camera's): {values}{rms}"
+        return head + (f"; {self.note}" if self.note else "")
+
+
+class IntrinsicsRecord(StrictModel):
+    source: Literal["solved", "nominal"]
+    fx: float = Field(gt=0)
+    fy: float = Field(gt=0)
+    cx: float
+    cy: float
+    width: int = Field(gt=0)
+    height: int = Field(gt=0)
+    reprojection_rms_px: float | None = None
+    nominal_rms_px: float | None = None
+    views: int = 0
+    note: str | None = None
+
+
 class CameraRecord(StrictModel):
     serial: str
     model: str
@@ -73,6 +151,7 @@ class CameraRecord(StrictModel):
     cx: float
     cy: float
     dist_coeffs: list[float]
+    intrinsics: IntrinsicsRecord | None = None
 
 
 class RobotRecord(StrictModel):
@@ -151,6 +230,8 @@ class Calibration:
         sample_residuals, dropped, rejected: per-sample details.
         samples_dir: the samples folder it was computed from.
         simulation: in simulation, ``error_mm`` / ``error_deg`` against the truth.
+        intrinsics: the intrinsics the board poses were computed with (the file's
+            ``camera.intrinsics``; None in files written before it existed).
         path: the file it was read from or written to.
         warnings: what :func:`load_calibration` warned about (old age ...).
     """
@@ -171,6 +252,7 @@ class Calibration:
     rejected: list[dict[str, Any]] = field(default_factory=list)
     samples_dir: str | None = None
     simulation: dict[str, Any] | None = None
+    intrinsics: UsedIntrinsics | None = None
     path: Path | None = None
     warnings: tuple[str, ...] = ()
 
@@ -186,11 +268,14 @@ class Calibration:
 
     def to_record(self) -> dict[str, Any]:
         """The file's content as plain values."""
+        camera = self.camera.to_dict()
+        if self.intrinsics is not None:
+            camera["intrinsics"] = self.intrinsics.to_dict()
         return {
             "base_T_camera": np.round(self.base_T_camera, 10).tolist(),
             "format_version": CALIBRATION_FORMAT_VERSION,
             "created_utc": self.created_utc,
-            "camera": self.camera.to_dict(),
+            "camera": camera,
             "robot": {"model": self.robot, "id": self.robot_id},
             "board": self.board,
             "method": self.method,
@@ -408,9 +493,20 @@ def load_calibration(
     U, _, Vt = np.linalg.svd(T[:3, :3])
     T[:3, :3] = U @ Vt
     c = record.camera
+    used = None
+    if c.intrinsics is not None:
+        i = c.intrinsics
+        used = UsedIntrinsics(
+            intrinsics=CameraIntrinsics(i.width, i.height, i.fx, i.fy, i.cx, i.cy),
+            source=i.source,
+            reprojection_rms_px=i.reprojection_rms_px,
+            nominal_rms_px=i.nominal_rms_px,
+            views=i.views,
+            note=i.note,
+        )
     calibration = Calibration(
         base_T_camera=T,
-        camera=CameraInfo.from_dict(c.model_dump()),
+        camera=CameraInfo.from_dict(c.model_dump(exclude={"intrinsics"})),
         robot=record.robot.model,
         robot_id=record.robot.id,
         board=record.board,
@@ -427,6 +523,7 @@ def load_calibration(
         rejected=record.rejected,
         samples_dir=record.samples_dir,
         simulation=record.simulation,
+        intrinsics=used,
         path=path,
     )
     warnings: list[str] = []

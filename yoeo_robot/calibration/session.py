@@ -26,6 +26,7 @@ import numpy as np
 from yoeo_robot.calibration.board import Board
 from yoeo_robot.calibration.camera import open_realsense_camera, parse_camera_spec
 from yoeo_robot.calibration.collect import CollectConfig, collect_samples, teach_samples
+from yoeo_robot.calibration.intrinsics import DEFAULT_INTRINSICS_MODE
 from yoeo_robot.calibration.pipeline import (
     CheckReport,
     MethodReport,
@@ -261,6 +262,7 @@ class CalibrateOutcome:
             "robot": c.robot,
             "created_utc": c.created_utc,
         }
+        out["intrinsics"] = None if c.intrinsics is None else c.intrinsics.to_dict()
         if c.simulation is not None:
             out["error_mm"] = c.simulation["error_mm"]
             out["error_deg"] = c.simulation["error_deg"]
@@ -279,11 +281,12 @@ def _finish(
     method: str,
     drop: int,
     compare: bool,
+    intrinsics: str = DEFAULT_INTRINSICS_MODE,
 ) -> CalibrateOutcome:
     calibration, result = solve_samples(
-        sample_set, method=method, drop=drop, samples_dir=str(samples_dir)
+        sample_set, method=method, drop=drop, samples_dir=str(samples_dir), intrinsics=intrinsics
     )
-    methods = compare_methods(sample_set, drop=drop) if compare else None
+    methods = compare_methods(sample_set, drop=drop, intrinsics=intrinsics) if compare else None
     path, replaced = replace_calibration(calibration, out_path)
     from dataclasses import replace
 
@@ -306,10 +309,13 @@ def calibrate(
     config: CollectConfig = CollectConfig(),
     report: Report = _quiet,
     keep_samples: int = KEEP_SAMPLE_SETS,
+    intrinsics: str = DEFAULT_INTRINSICS_MODE,
 ) -> CalibrateOutcome:
     """Collect samples at ``targets`` (or taught with ``teach_prompt``), save them, solve,
     write the calibration to ``out_path``. The samples are saved before the solve, so a run
     that fails the solve can be recomputed with ``--from-samples`` once fixed.
+    ``intrinsics``: ``solve`` the colour intrinsics from the views, or use the camera's
+    ``nominal`` ones (:func:`~yoeo_robot.calibration.pipeline.board_views`).
 
     Without ``samples_dir`` the samples go to a new folder under ``<out_path's
     folder>/samples/``, and after a successful solve only the newest ``keep_samples``
@@ -343,7 +349,15 @@ def calibrate(
     folder = samples_dir or new_samples_dir(out_path, sample_set.created_utc)
     save_samples(sample_set, folder)
     report(f"samples saved in {folder}")
-    outcome = _finish(sample_set, folder, out_path, method=method, drop=drop, compare=compare)
+    outcome = _finish(
+        sample_set,
+        folder,
+        out_path,
+        method=method,
+        drop=drop,
+        compare=compare,
+        intrinsics=intrinsics,
+    )
     if samples_dir is not None:
         return outcome
     removed = prune_sample_sets(folder.parent, keep_samples, spare=folder)
@@ -360,10 +374,19 @@ def recompute(
     drop: int = 0,
     compare: bool = False,
     config: CollectConfig = CollectConfig(),
+    intrinsics: str = DEFAULT_INTRINSICS_MODE,
 ) -> CalibrateOutcome:
     """Solve again from a saved samples folder (images re-detected) and write the file."""
     sample_set = load_samples(samples_dir, detection=config.detection)
-    return _finish(sample_set, samples_dir, out_path, method=method, drop=drop, compare=compare)
+    return _finish(
+        sample_set,
+        samples_dir,
+        out_path,
+        method=method,
+        drop=drop,
+        compare=compare,
+        intrinsics=intrinsics,
+    )
 
 
 def check(

@@ -87,6 +87,8 @@ def _print_outcome(outcome) -> None:
                 f"{m.solve_ms:.2f}",
             )
         console.print(methods)
+    if c.intrinsics is not None:
+        console.print(c.intrinsics.describe(), soft_wrap=True)
     console.print(
         f"method {c.method}, {c.samples} samples: residual {c.residual_mm:.3f} mm / "
         f"{c.residual_deg:.4f} deg"
@@ -118,7 +120,9 @@ _OFFLINE_EXCLUDES = (
     "mock_arm", "driver_config", "camera", "board", "poses", "teach", "count", "samples_dir",
     "check", "calibration", "settle_s", "seed", "keep_samples", "world",
 )  # fmt: skip
-_CHECK_EXCLUDES = ("teach", "method", "drop", "samples_dir", "compare_methods", "keep_samples")
+_CHECK_EXCLUDES = (
+    "teach", "method", "drop", "samples_dir", "compare_methods", "keep_samples", "intrinsics",
+)  # fmt: skip
 
 
 def _check_conflicts(ctx: typer.Context) -> None:
@@ -231,6 +235,15 @@ def calibrate(
         bool,
         typer.Option("--compare-methods", help="Also solve with every method and report them."),
     ] = False,
+    intrinsics: Annotated[
+        str,
+        typer.Option(
+            "--intrinsics",
+            help="solve: solve the colour intrinsics from the board views (the camera's "
+            "nominal ones when the views do not constrain them); nominal: use the "
+            "camera's reported ones.",
+        ),
+    ] = "solve",  # calibration.intrinsics.DEFAULT_INTRINSICS_MODE (not imported: numpy)
     settle_s: Annotated[
         float, typer.Option("--settle-s", min=0.0, help="Wait after each move, in seconds.")
     ] = 0.5,
@@ -270,13 +283,24 @@ def calibrate(
     method = method or DEFAULT_METHOD
     if method not in METHODS:
         raise UsageError(f"unknown --method {method!r} (valid: {', '.join(METHODS)})")
+    from yoeo_robot.calibration.intrinsics import INTRINSICS_MODES
+
+    if intrinsics not in INTRINSICS_MODES:
+        raise UsageError(
+            f"unknown --intrinsics {intrinsics!r} (valid: {', '.join(INTRINSICS_MODES)})"
+        )
     out_path = out or default_output_path(calibration_dir)
     config = CollectConfig(settle_s=settle_s)
     report = (lambda text: None) if json_out else console.print
 
     if from_samples is not None:
         outcome = recompute(
-            from_samples, out_path=out_path, method=method, drop=drop, compare=compare_methods
+            from_samples,
+            out_path=out_path,
+            method=method,
+            drop=drop,
+            compare=compare_methods,
+            intrinsics=intrinsics,
         )
         if json_out:
             emit_json(outcome.to_json())
@@ -337,6 +361,7 @@ def calibrate(
             config=config,
             report=report,
             keep_samples=keep_samples,
+            intrinsics=intrinsics,
         )
     if json_out:
         emit_json(outcome.to_json())
