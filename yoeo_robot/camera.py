@@ -15,7 +15,14 @@ import numpy as np
 
 from yoeo_robot.errors import InputError
 
-__all__ = ["CameraImage", "CameraInfo", "CameraIntrinsics", "ColorCamera"]
+__all__ = [
+    "DEFAULT_INTRINSICS",
+    "CameraImage",
+    "CameraInfo",
+    "CameraIntrinsics",
+    "ColorCamera",
+    "aligned_depth_intrinsics",
+]
 
 
 @functools.lru_cache(maxsize=8)
@@ -147,3 +154,19 @@ class ColorCamera(Protocol):
     def close(self) -> None:
         """Release the device."""
         ...
+
+
+DEFAULT_INTRINSICS = CameraIntrinsics(1280, 720, 912.4, 910.8, 645.3, 362.7)
+"""The default tripod colour camera: 1280x720 like a RealSense D435's colour stream."""
+
+
+def aligned_depth_intrinsics(colour: CameraIntrinsics, factor: int = 2) -> CameraIntrinsics:
+    """The colour intrinsics at 1/``factor`` resolution (pixel centres stay consistent)."""
+    return CameraIntrinsics(
+        width=colour.width // factor,
+        height=colour.height // factor,
+        fx=colour.fx / factor,
+        fy=colour.fy / factor,
+        cx=(colour.cx + 0.5) / factor - 0.5,
+        cy=(colour.cy + 0.5) / factor - 0.5,
+    )

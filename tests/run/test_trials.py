@@ -64,12 +64,12 @@ def test_a_batch_passes_when_every_trial_or_min_success_succeeded(ok, rate, pass
         assert f"below --min-success {rate:g}" in batch_error(summary).one_line()
 
 
-def test_a_task_without_a_check_is_unchecked_and_exits_1(tmp_path, sim_calibration):
-    """hinge_knob has no simulated check: its trials ran but were never checked, so the
-    batch reports them as unchecked, not as successes, and exits 1 with its JSON printed;
-    --min-success 0 accepts it."""
+def test_trials_that_nothing_checked_are_unchecked_and_exit_1(tmp_path, sim_calibration):
+    """Dry-run trials execute nothing, so nothing checks them: the batch reports them as
+    unchecked, not as successes, and exits 1 with its JSON printed; --min-success 0
+    accepts it."""
     args = (
-        "run", "--task", "hinge_knob", "--mock-arm", "--oracle", "--trials", "2",
+        "run", "--task", "hinge_knob", "--dry-run", "--oracle", "--trials", "2",
         "--calibration", str(sim_calibration), "--no-pictures", "--json",
     )  # fmt: skip
     result = run_cli(*args, cwd=tmp_path)
@@ -77,7 +77,7 @@ def test_a_task_without_a_check_is_unchecked_and_exits_1(tmp_path, sim_calibrati
     summary = one_json(result.stdout)
     assert summary["successes"] == 0 and summary["unchecked"] == 2, summary
     assert [r["outcome"] for r in summary["runs"]] == ["unchecked", "unchecked"]
-    assert "no simulated check for hinge_knob" in next(iter(summary["unchecked_reasons"]))
+    assert "dry run" in next(iter(summary["unchecked_reasons"]))
     assert "not every trial succeeded (2 unchecked" in result.stderr
     (batch,) = (tmp_path / "runs").glob("*_hinge_knob_trials")
     result_json = read_result(batch)

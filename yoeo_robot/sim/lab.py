@@ -34,7 +34,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from pydantic import ConfigDict, Field
 
-from yoeo_robot.camera import CameraIntrinsics
+from yoeo_robot.camera import DEFAULT_INTRINSICS, CameraIntrinsics, aligned_depth_intrinsics
 from yoeo_robot.config.loader import StrictModel
 from yoeo_robot.geometry import make_T, rotation_about
 
@@ -286,8 +286,6 @@ def draw_lab_errors(
     draw.
     """
     if intrinsics is None or depth_intrinsics is None:
-        from yoeo_robot.sim.world import DEFAULT_INTRINSICS, aligned_depth_intrinsics
-
         intrinsics = intrinsics or DEFAULT_INTRINSICS
         depth_intrinsics = depth_intrinsics or aligned_depth_intrinsics(intrinsics)
     rng = np.random.default_rng([int(seed), _RNG_TAG])
@@ -362,23 +360,37 @@ def perturbed_origin(
 
 
 @functools.lru_cache(maxsize=4)
+def urdf_origin(element) -> np.ndarray:
+    """``parent_T_origin`` (4,4) of a URDF ``<origin>`` element (identity for None)."""
+    from scipy.spatial.transform import Rotation
+
+    T = np.eye(4)
+    if element is None:
+        return T
+    xyz = [float(v) for v in element.get("xyz", "0 0 0").split()]
+    rpy = [float(v) for v in element.get("rpy", "0 0 0").split()]
+    # URDF rpy is fixed-axis roll, pitch, yaw: R = Rz(yaw) Ry(pitch) Rx(roll)
+    T[:3, :3] = Rotation.from_euler("xyz", rpy).as_matrix()
+    T[:3, 3] = xyz
+    return T
+
+
 def _chain(robot: str) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...], np.ndarray]:
     """The URDF's joint origins (``parent_T_origin`` of joint_1..joint_6), their axes, and
     the tool frame's origin in link 6, as the MJCF reads them."""
     import xml.etree.ElementTree as ET
 
     from yoeo_robot.planning.urdf_gen import JOINT_NAMES, TOOL_LINK, urdf_dir
-    from yoeo_robot.sim.physics.mjcf import _urdf_origin
 
     root = ET.fromstring((urdf_dir() / f"{robot}.urdf").read_text(encoding="utf-8"))
     joints = {j.get("name"): j for j in root.findall("joint")}
     origins, axes = [], []
     for name in JOINT_NAMES:
         joint = joints[name]
-        origins.append(_urdf_origin(joint.find("origin")))
+        origins.append(urdf_origin(joint.find("origin")))
         axes.append(np.array([float(v) for v in joint.find("axis").get("xyz").split()]))
     (tool,) = [j for j in joints.values() if j.find("child").get("link") == TOOL_LINK]
-    return tuple(origins), tuple(axes), _urdf_origin(tool.find("origin"))
+    return tuple(origins), tuple(axes), urdf_origin(tool.find("origin"))
 
 
 def chain_tool_pose(robot: str, q: np.ndarray, lab: LabErrors) -> np.ndarray:

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from yoeo_robot.camera import CameraIntrinsics
+from yoeo_robot.camera import DEFAULT_INTRINSICS, CameraIntrinsics, aligned_depth_intrinsics
 from yoeo_robot.errors import InputError
 from yoeo_robot.geometry import invert, make_T, rotation_about, transform_points
 from yoeo_robot.scene import Scene
@@ -226,22 +226,6 @@ WORKSPACE_CENTRE = np.array([0.52, -0.25, 0.20])
 """Middle of the default workspace in the base frame [m]: what the camera looks at."""
 
 _CAMERA_EYE = np.array([0.10, -1.30, 0.85])
-
-
-DEFAULT_INTRINSICS = CameraIntrinsics(1280, 720, 912.4, 910.8, 645.3, 362.7)
-"""The default tripod colour camera: 1280x720 like a RealSense D435's colour stream."""
-
-
-def aligned_depth_intrinsics(colour: CameraIntrinsics, factor: int = 2) -> CameraIntrinsics:
-    """The colour intrinsics at 1/``factor`` resolution (pixel centres stay consistent)."""
-    return CameraIntrinsics(
-        width=colour.width // factor,
-        height=colour.height // factor,
-        fx=colour.fx / factor,
-        fy=colour.fy / factor,
-        cx=(colour.cx + 0.5) / factor - 0.5,
-        cy=(colour.cy + 0.5) / factor - 0.5,
-    )
 
 
 def _small_motion(rng: np.random.Generator, sigma_m: float, sigma_deg: float) -> np.ndarray:

@@ -37,7 +37,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from yoeo_robot.parts import JointType
-from yoeo_robot.sim.lab import perturbed_origin
+from yoeo_robot.sim.lab import perturbed_origin, urdf_origin
 from yoeo_robot.sim.physics.config import LINK_MASSES_KG, PhysicsConfig
 
 __all__ = [
@@ -125,20 +125,6 @@ def _frame_attrs(T: np.ndarray) -> dict[str, str]:
     return {"pos": _f(T[:3, 3]), "quat": _f(_quat_wxyz(T[:3, :3]))}
 
 
-def _urdf_origin(element: ET.Element | None) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    T = np.eye(4)
-    if element is None:
-        return T
-    xyz = [float(v) for v in element.get("xyz", "0 0 0").split()]
-    rpy = [float(v) for v in element.get("rpy", "0 0 0").split()]
-    # URDF rpy is fixed-axis roll, pitch, yaw: R = Rz(yaw) Ry(pitch) Rx(roll)
-    T[:3, :3] = Rotation.from_euler("xyz", rpy).as_matrix()
-    T[:3, 3] = xyz
-    return T
-
-
 # ---------------------------------------------------------------------------- the arm
 
 
@@ -151,7 +137,7 @@ def _link_cylinders(link: ET.Element) -> list[tuple[np.ndarray, float, float]]:
             continue
         out.append(
             (
-                _urdf_origin(collision.find("origin")),
+                urdf_origin(collision.find("origin")),
                 float(cylinder.get("radius")),
                 float(cylinder.get("length")),
             )
@@ -201,7 +187,7 @@ def _add_arm(
         for joint in children.get(link_name, []):
             child = joint.find("child").get("link")
             kind = joint.get("type")
-            T = _urdf_origin(joint.find("origin"))
+            T = urdf_origin(joint.find("origin"))
             if child == FINGERS_LINK:
                 continue  # the fingers' proxy cylinder: real fingers are added instead
             if child == TOOL_LINK:
