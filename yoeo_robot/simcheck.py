@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from yoeo_robot.parts import CLASS_IDS, CLASS_NAMES, JointType
+from yoeo_robot.parts import CLASS_IDS, JointType
 
 __all__ = [
     "CRITERIA",
@@ -59,6 +59,7 @@ __all__ = [
     "SimCheck",
     "check_in_sim",
     "grasp_feature_distance",
+    "nearest_part",
 ]
 
 FIXED_HANDLE_CLASSES = (CLASS_IDS["line_fixed_handle"], CLASS_IDS["round_fixed_handle"])
@@ -171,6 +172,34 @@ def _box_distance(p_local: np.ndarray, extents: np.ndarray) -> float:
     return float(np.linalg.norm(p_local - np.clip(p_local, -half, half)))
 
 
+def _handle_distance(placed: Any, k: int, tool_position: np.ndarray) -> float:
+    """Distance [m] of a base-frame tool position from the nearest fixed handle that part
+    ``k`` carries (inf without one)."""
+    obj = placed.obj
+    best = float("inf")
+    for j in obj.descendants(k):
+        if obj.parts[j].class_id not in FIXED_HANDLE_CLASSES:
+            continue
+        Th = placed.base_T_part(j)
+        local_h = Th[:3, :3].T @ (np.asarray(tool_position, dtype=float) - Th[:3, 3])
+        best = min(best, _box_distance(local_h, obj.parts[j].extents))
+    return best
+
+
+def nearest_part(
+    placed: Any, target_class: str, feature: str, tool_position: np.ndarray
+) -> tuple[int, float] | None:
+    """The true part of ``target_class`` whose grasp ``feature`` lies nearest a base-frame
+    tool position, and that distance [m]; None when the object has no such part."""
+    wanted = CLASS_IDS[target_class]
+    candidates = [k for k, p in enumerate(placed.obj.parts) if p.class_id == wanted]
+    if not candidates:
+        return None
+    distances = {k: grasp_feature_distance(placed, k, feature, tool_position) for k in candidates}
+    k = min(distances, key=distances.get)
+    return k, distances[k]
+
+
 def grasp_feature_distance(placed: Any, k: int, feature: str, tool_position: np.ndarray) -> float:
     """Distance [m] of a base-frame tool position from part ``k``'s grasp ``feature`` (at the
     object's current joint values). See :class:`CheckCriteria` for the features."""
@@ -184,13 +213,7 @@ def grasp_feature_distance(placed: Any, k: int, feature: str, tool_position: np.
             local, np.array([-ex / 2, ey / 2, ez / 2]), np.array([ex / 2, ey / 2, ez / 2])
         )
         best = edge
-        for j in obj.descendants(k):
-            if obj.parts[j].class_id not in FIXED_HANDLE_CLASSES:
-                continue
-            Th = placed.base_T_part(j)
-            local_h = Th[:3, :3].T @ (np.asarray(tool_position, dtype=float) - Th[:3, 3])
-            best = min(best, _box_distance(local_h, obj.parts[j].extents))
-        return best
+        return min(best, _handle_distance(placed, k, tool_position))
     if feature == "free_edge":
         return _segment_distance(
             local, np.array([-ex / 2, ey / 2, 0.0]), np.array([ex / 2, ey / 2, 0.0])
@@ -203,13 +226,7 @@ def grasp_feature_distance(placed: Any, k: int, feature: str, tool_position: np.
         best = _segment_distance(
             local, np.array([-ex / 2, ey / 2, 0.0]), np.array([ex / 2, ey / 2, 0.0])
         )
-        for j in obj.descendants(k):
-            if obj.parts[j].class_id not in FIXED_HANDLE_CLASSES:
-                continue
-            Th = placed.base_T_part(j)
-            local_h = Th[:3, :3].T @ (np.asarray(tool_position, dtype=float) - Th[:3, 3])
-            best = min(best, _box_distance(local_h, obj.parts[j].extents))
-        return best
+        return min(best, _handle_distance(placed, k, tool_position))
     if feature == "face_centre":
         # a button: the distance across its face from the face centre (how far the tool
         # pushes in along z is the press, measured as the motion)
@@ -261,14 +278,11 @@ def check_in_sim(
         return SimCheck(False, "the reach onto the grasp was not executed", target_class,
                         criteria=crit)  # fmt: skip
     tool = fk(segments[reach].q_measured[-1])[:3, 3]
-    wanted = CLASS_IDS[target_class]
     obj = placed.obj
-    candidates = [k for k, p in enumerate(obj.parts) if p.class_id == wanted]
-    if not candidates:
+    nearest = nearest_part(placed, target_class, criteria.feature, tool)
+    if nearest is None:
         return SimCheck(False, f"the object has no {target_class}", target_class, criteria=crit)
-    distances = {k: grasp_feature_distance(placed, k, criteria.feature, tool) for k in candidates}
-    k = min(distances, key=distances.get)
-    grasp_error = distances[k]
+    k, grasp_error = nearest
     part = obj.parts[k]
     joint_kind = "prismatic" if part.joint.joint_type == JointType.prismatic else "revolute"
     base = {
@@ -378,7 +392,7 @@ def check_in_sim(
         return SimCheck(False, "; ".join(failures), **result)
     return SimCheck(
         True,
-        f"{CLASS_NAMES[wanted]} {k}: grasp {grasp_error * 100:.1f} cm off, moved {shown:.3g} "
+        f"{target_class} {k}: grasp {grasp_error * 100:.1f} cm off, moved {shown:.3g} "
         f"{unit}, deviation {deviation * 100:.1f} cm",
         **result,
     )

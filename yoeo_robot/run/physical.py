@@ -178,24 +178,19 @@ def aimed_part(target_class: str, placed: Any, plan: TaskPlan, fk: Any) -> int |
     """The true part of ``target_class`` nearest the plan's grasp (the tool at the end of
     the reach, planner kinematics): the part the run means to act on."""
     from yoeo_robot.parts import CLASS_IDS
-    from yoeo_robot.simcheck import CRITERIA, grasp_feature_distance
+    from yoeo_robot.simcheck import CRITERIA, nearest_part
 
     reach = next((s for s in plan.segments if s.name == "reach"), None)
     if reach is None or reach.trajectory is None:
         return placed.target_part
     tool = fk(reach.trajectory.q[-1])[:3, 3]
+    criteria = CRITERIA.get(target_class)
+    if criteria is not None:
+        nearest = nearest_part(placed, target_class, criteria.feature, tool)
+        return None if nearest is None else nearest[0]
+    # a class without a check has no grasp feature: the part whose centre is nearest
     cid = CLASS_IDS[target_class]
     candidates = [k for k, p in enumerate(placed.obj.parts) if p.class_id == cid]
     if not candidates:
         return None
-    criteria = CRITERIA.get(target_class)
-
-    def distance(k: int) -> float:
-        if criteria is not None:
-            try:
-                return grasp_feature_distance(placed, k, criteria.feature, tool)
-            except ValueError:
-                pass
-        return float(np.linalg.norm(placed.base_T_part(k)[:3, 3] - tool))
-
-    return min(candidates, key=distance)
+    return min(candidates, key=lambda k: float(np.linalg.norm(placed.base_T_part(k)[:3, 3] - tool)))
