@@ -156,6 +156,33 @@ def test_perturbed_predictor(scene_dir):
     assert o["miou"] < 100.0
 
 
+def test_flip_rates_and_their_table(scene_dir):
+    from rich.console import Console
+
+    from yoeo_robot.cli.eval import metrics_tables
+
+    upright = evaluate(find_scene_files(scene_dir), gt_prediction).summary
+    assert upright["overall"]["face_flip"] == 0.0 and upright["overall"]["edge_flip"] == 0.0
+    # turned 180 deg about x: every box is the same, every door's and drawer's face reversed
+    report = evaluate(find_scene_files(scene_dir), lambda s: gt_prediction(s, 180.0))
+    s = report.summary
+    assert s["overall"]["n_matched"] == 12
+    for name in ("hinge_door", "slider_drawer"):
+        assert s["per_class"][name]["face_flip"] == pytest.approx(100.0)
+        assert s["per_class"][name]["edge_flip"] is None
+    assert s["per_class"]["line_fixed_handle"]["face_flip"] is None
+    assert s["overall"]["face_flip"] == pytest.approx(100.0)
+    tables = metrics_tables(s, "3 scene(s)")
+    console = Console(width=80, record=True)
+    console.print(tables[-1])
+    text = console.export_text()
+    assert "face flip %" in text and "edge flip %" in text
+    rows = {line.split()[0]: line.split()[1:] for line in text.splitlines() if line.strip()}
+    assert rows["hinge_door"] == ["3", "100.0", "-"]
+    assert rows["overall"] == ["6", "100.0", "-"]  # the doors' and the drawers' matches
+    assert "line_fixed_handle" not in rows and "hinge_knob" not in rows
+
+
 def test_postprocess_on_ground_truth_outputs_through_evaluate(scene_dir):
     def predict(scene: Scene) -> ScenePrediction:
         part = scene.instance >= 0

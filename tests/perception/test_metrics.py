@@ -12,6 +12,7 @@ from yoeo_robot.perception.metrics import (
     axis_line_distance_m,
     box_intersection_volume,
     box_iou,
+    flips,
     match_parts,
     rotation_error_deg,
 )
@@ -306,3 +307,66 @@ def test_segmentation_miou_from_the_confusion_matrix(rng):
     background_iou = 100 / 150
     expected = (background_iou + 0.75 + 1.0 + 1.0) / 4 * 100
     assert s["overall"]["seg_miou"] == pytest.approx(expected)
+
+
+# ---------------------------------------------------------------- flips
+
+
+def turned(part: PartEstimate, axis, angle_deg: float) -> PartEstimate:
+    """``part`` turned by ``angle_deg`` about its own ``axis`` (box-frame direction)."""
+    return PartEstimate(
+        class_id=part.class_id,
+        score=part.score,
+        R=part.R @ rotation_about(axis, np.radians(angle_deg)),
+        t=part.t,
+        scale=part.scale,
+        extents=part.extents,
+    ).with_prior_joint()
+
+
+def test_flips_of_a_single_pair():
+    R = rotation_about([0.2, 0.5, -0.3], 0.8)
+    door, handle = int(PartClass.hinge_door), int(PartClass.hinge_handle)
+    assert flips(R, R, door) == (False, False)
+    assert flips(R @ rotation_about([1, 0, 0], np.pi), R, door) == (True, None)
+    assert flips(R @ rotation_about([0, 0, 1], np.pi), R, door) == (False, True)
+    # 91 deg about x reverses z; 89 deg does not, nor y
+    assert flips(R @ rotation_about([1, 0, 0], np.radians(91)), R, door)[0] is True
+    assert flips(R @ rotation_about([1, 0, 0], np.radians(89)), R, door) == (False, False)
+    # a symmetric class has no flips
+    assert flips(R @ rotation_about([1, 0, 0], np.pi), R, handle) == (None, None)
+
+
+def test_flip_rates_per_class_and_overall(rng):
+    scene = two_part_scene(rng)
+    door, handle, drawer = perfect(scene)
+    acc = MetricAccumulator()
+    acc.add(scene, [door, handle, drawer])
+    s = acc.summary()
+    for name in ("hinge_door", "slider_drawer"):
+        assert s["per_class"][name]["face_flip"] == 0.0
+        assert s["per_class"][name]["edge_flip"] == 0.0
+    assert s["per_class"]["hinge_handle"]["face_flip"] is None
+    assert s["overall"]["face_flip"] == 0.0 and s["overall"]["edge_flip"] == 0.0
+
+    # the door turned in its face (hinge on the free edge), the drawer front to back, the
+    # bucket handle by its own symmetry: the boxes are the same, so all three still match
+    acc = MetricAccumulator()
+    acc.add(
+        scene,
+        [
+            turned(door, [0, 0, 1], 180),
+            turned(handle, [0, 0, 1], 180),
+            turned(drawer, [0, 1, 0], 180),
+        ],
+    )
+    s = acc.summary()
+    assert s["overall"]["n_matched"] == 3
+    assert s["per_class"]["hinge_door"]["face_flip"] == 0.0
+    assert s["per_class"]["hinge_door"]["edge_flip"] == 100.0
+    assert s["per_class"]["slider_drawer"]["face_flip"] == 100.0
+    assert s["per_class"]["slider_drawer"]["edge_flip"] is None  # not judged when face-flipped
+    assert s["per_class"]["hinge_handle"]["edge_flip"] is None
+    # pooled over the door and the drawer: one of two face-flipped, the other edge-flipped
+    assert s["overall"]["face_flip"] == pytest.approx(50.0)
+    assert s["overall"]["edge_flip"] == pytest.approx(100.0)

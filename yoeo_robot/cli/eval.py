@@ -32,6 +32,11 @@ _OTHER_COLUMNS = (
     ("axis_err_deg", "axis err deg", "{:.2f}"),
     ("axis_dist_m", "axis dist m", "{:.3f}"),
 )
+_FLIP_COLUMNS = (
+    ("n_matched", "hit", "{:d}"),
+    ("face_flip", "face flip %", "{:.1f}"),
+    ("edge_flip", "edge flip %", "{:.1f}"),
+)
 
 
 def _cell(value: Any, fmt: str) -> str:
@@ -39,19 +44,41 @@ def _cell(value: Any, fmt: str) -> str:
 
 
 def metrics_tables(summary: dict[str, Any], title: str) -> list[Table]:
-    """Rich tables of an evaluation summary (pose; detection, segmentation and joints).
+    """Rich tables of an evaluation summary (pose; detection, segmentation and joints;
+    flips of the classes without symmetry).
 
-    One row per class, then the overall row; two tables so each fits 80 columns.
+    One row per class, then the overall row; three tables so each fits 80 columns. The
+    flips table lists only the classes that have them (doors, drawers, hinge lids), and
+    its overall row pools those classes' matched parts.
     """
+    from yoeo_robot.parts import CLASS_NAMES
+    from yoeo_robot.perception.metrics import FLIP_CLASSES
+
+    flip_names = {CLASS_NAMES[c] for c in FLIP_CLASSES}
     tables = []
-    for columns, name in ((_POSE_COLUMNS, "pose"), (_OTHER_COLUMNS, "detection and joints")):
+    for columns, name in (
+        (_POSE_COLUMNS, "pose"),
+        (_OTHER_COLUMNS, "detection and joints"),
+        (_FLIP_COLUMNS, "face and edge flips"),
+    ):
+        flips_only = columns is _FLIP_COLUMNS
         table = Table(title=f"{title}: {name}", box=box.SIMPLE_HEAD, pad_edge=False)
         table.add_column("class", no_wrap=True, min_width=18)
         for _, label, _ in columns:
             table.add_column(label, justify="right")
         for cls, block in summary["per_class"].items():
+            if flips_only and cls not in flip_names:
+                continue
             table.add_row(cls, *(_cell(block.get(key), fmt) for key, _, fmt in columns))
         overall = summary["overall"]
+        if flips_only:
+            # the overall row counts the flip classes' matches only, like its percentages
+            overall = {
+                **overall,
+                "n_matched": sum(
+                    b["n_matched"] for c, b in summary["per_class"].items() if c in flip_names
+                ),
+            }
         table.add_row(
             "[bold]overall[/bold]", *(_cell(overall.get(key), fmt) for key, _, fmt in columns)
         )

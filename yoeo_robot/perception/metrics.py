@@ -20,6 +20,11 @@ Definitions (all in the camera frame, metres and degrees):
   of the axis is ignored for ``z180`` classes, whose symmetry flips it) and, for revolute
   parts, the axis-line distance: the distance from the point of the true axis nearest the
   true box centre to the predicted axis line.
+- Flips, for the classes without symmetry (:data:`FLIP_CLASSES`: doors, drawers, hinge
+  lids): ``face_flip`` is the share of matched parts whose predicted z makes more than
+  90 deg with the true z (the inner face taken for the outer one); ``edge_flip`` the share,
+  among the other matched parts, whose predicted y makes more than 90 deg with the true y
+  (the hinge or the front on the wrong edge). Pooled over those classes in ``overall``.
 
 R_e, T_e, S_e, mIoU and the joint errors are means over matched pairs. Percentages are
 0-100; a metric with nothing to average is ``None``.
@@ -47,6 +52,7 @@ from yoeo_robot.parts import (
 from yoeo_robot.scene import Scene, read_scene
 
 __all__ = [
+    "FLIP_CLASSES",
     "IOU_MATCH_THRESHOLD",
     "EvalReport",
     "MatchRecord",
@@ -60,6 +66,7 @@ __all__ = [
     "box_intersection_volume",
     "box_iou",
     "evaluate",
+    "flips",
     "gt_parts",
     "match_parts",
     "object_view",
@@ -68,6 +75,8 @@ __all__ = [
 ]
 
 IOU_MATCH_THRESHOLD = 0.1
+FLIP_CLASSES = frozenset(c for c, kind in SYMMETRY.items() if kind == "none")
+"""Classes whose frame has no symmetry, so a reversed face or edge is an error (flips)."""
 
 _SIGNS = np.array(list(itertools.product((-1.0, 1.0), repeat=3)))
 _EDGES = np.array(
@@ -291,9 +300,22 @@ def match_parts(
     return matches
 
 
+def flips(R_pred: np.ndarray, R_gt: np.ndarray, class_id: int) -> tuple[bool | None, bool | None]:
+    """(face flipped, edge flipped) of a matched pair: the predicted z more than 90 deg from
+    the true z; else the predicted y more than 90 deg from the true y (None: a face-flipped
+    part, whose edge is not judged). (None, None) for a class with a symmetry."""
+    if int(class_id) not in FLIP_CLASSES:
+        return None, None
+    R_pred = np.asarray(R_pred, float)
+    R_gt = np.asarray(R_gt, float)
+    if float(R_pred[:, 2] @ R_gt[:, 2]) < 0.0:
+        return True, None
+    return False, bool(float(R_pred[:, 1] @ R_gt[:, 1]) < 0.0)
+
+
 @dataclass(frozen=True)
 class MatchRecord:
-    """Errors of one matched pair."""
+    """Errors of one matched pair; the flips are None for classes with a symmetry."""
 
     class_id: int
     iou: float
@@ -302,6 +324,8 @@ class MatchRecord:
     S_e_m: float
     axis_err_deg: float | None = None
     axis_dist_m: float | None = None
+    face_flip: bool | None = None
+    edge_flip: bool | None = None
 
 
 def _score_pair(pred: PartEstimate, gt: PartEstimate, iou: float) -> MatchRecord:
@@ -320,6 +344,7 @@ def _score_pair(pred: PartEstimate, gt: PartEstimate, iou: float) -> MatchRecord
                 axis_dist = axis_line_distance_m(
                     pred.joint_origin, pred.joint_axis, gt.joint_origin, gt_axis, gt.t
                 )
+    face_flip, edge_flip = flips(pred.R, gt.R, cls)
     return MatchRecord(
         class_id=cls,
         iou=iou,
@@ -328,6 +353,8 @@ def _score_pair(pred: PartEstimate, gt: PartEstimate, iou: float) -> MatchRecord
         S_e_m=float(np.mean(np.abs(np.asarray(pred.extents, float) - gt.extents))),
         axis_err_deg=axis_err,
         axis_dist_m=axis_dist,
+        face_flip=face_flip,
+        edge_flip=edge_flip,
     )
 
 
@@ -341,6 +368,12 @@ def _mean(values: Iterable[float | None]) -> float | None:
 
 def _percent(num: float, den: float) -> float | None:
     return 100.0 * num / den if den > 0 else None
+
+
+def _share(flags: Iterable[bool | None]) -> float | None:
+    """Percent of True among the flags that are not None (None when there are none)."""
+    judged = [f for f in flags if f is not None]
+    return _percent(sum(judged), len(judged))
 
 
 @dataclass
@@ -409,6 +442,8 @@ class MetricAccumulator:
             "precision": _percent(n_matched, n_pred),
             "axis_err_deg": _mean(r.axis_err_deg for r in records),
             "axis_dist_m": _mean(r.axis_dist_m for r in records),
+            "face_flip": _share(r.face_flip for r in records),
+            "edge_flip": _share(r.edge_flip for r in records),
             "n_gt": int(n_gt),
             "n_pred": int(n_pred),
             "n_matched": n_matched,
