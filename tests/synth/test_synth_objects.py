@@ -8,30 +8,32 @@ import pytest
 from yoeo_robot.errors import InputError
 from yoeo_robot.parts import JOINT_PRIORS, JointType
 from yoeo_robot.synth.dataset import object_category
-from yoeo_robot.synth.objects import CATEGORIES, CATEGORY_CLASSES, generate_object
+from yoeo_robot.synth.objects import CATEGORIES, CATEGORY_CLASSES, VARIETIES, generate_object
 
 PAIRS = [(cat, cid) for cat in CATEGORIES for cid in sorted(CATEGORY_CLASSES[cat])]
 
 
-def _objects(seeds=range(3)):
+def _objects(seeds=range(3), variety="classic"):
     for cat in CATEGORIES:
         for s in seeds:
-            yield cat, generate_object(cat, np.random.default_rng([91, s]))
+            yield cat, generate_object(cat, np.random.default_rng([91, s]), variety=variety)
 
 
-@pytest.fixture(scope="module")
-def objects():
-    return list(_objects())
+@pytest.fixture(scope="module", params=VARIETIES)
+def objects(request):
+    """Every category, three objects each, in each variety: every frame test runs on both."""
+    return list(_objects(variety=request.param))
 
 
 def test_categories_build_with_declared_classes(objects):
+    wide = objects[0][1].params.get("variety") == "wide"
     for cat, obj in objects:
         assert obj.category == cat
         assert obj.classes <= CATEGORY_CLASSES[cat]
         bounds = obj.bounds()
         assert abs(bounds[0, 2]) < 1e-9, "object rests on z = 0"
         size = float(np.max(bounds[1] - bounds[0]))
-        assert 0.09 <= size <= 1.3, (cat, size)
+        assert 0.07 <= size <= 2.6 if wide else 0.09 <= size <= 1.3, (cat, size)
         assert np.allclose((bounds[0, :2] + bounds[1, :2]) / 2, 0.0, atol=1e-9)
 
 
@@ -45,6 +47,8 @@ def test_require_class(category, class_id):
 def test_unknown_category_and_impossible_class():
     with pytest.raises(InputError, match="valid: cabinet"):
         generate_object("sofa", np.random.default_rng(0))
+    with pytest.raises(InputError, match="valid: classic, wide"):
+        generate_object("cabinet", np.random.default_rng(0), variety="huge")
     with pytest.raises(InputError, match="has no hinge_handle"):
         generate_object("cabinet", np.random.default_rng(0), require_class=9)
 
@@ -263,3 +267,105 @@ def test_line_handles_stand_off_their_surface(style, seed):
     assert len(middle) > 0
     assert 0.015 <= middle[:, 2].max() <= 0.05
     assert middle[:, 2].min() >= 0.01  # nothing but the grip in the middle
+
+
+# ----- doors hinged on every side (the wide variety) ----------------------------------
+
+# The hinge side as a viewer in front sees it -> (the hinge edge's direction from the door's
+# centre, the object axis the hinge line runs along); object frame: x right, z up, front -y.
+SIDES = {
+    "left": (np.array([-1.0, 0.0, 0.0]), 2),
+    "right": (np.array([1.0, 0.0, 0.0]), 2),
+    "top": (np.array([0.0, 0.0, 1.0]), 0),
+    "bottom": (np.array([0.0, 0.0, -1.0]), 0),
+}
+
+
+def _door_on_a_box(hinge: str, flush: bool):
+    """A 0.5 x 0.02 x 0.35 m door on a carcass, hinged on ``hinge``; (object, door, lo, hi)."""
+    from yoeo_robot.synth.articulated import ObjectBuilder
+    from yoeo_robot.synth.furniture import add_door
+    from yoeo_robot.synth.shapes import box_lohi
+
+    b = ObjectBuilder("cabinet")
+    b.add_body(box_lohi((-0.3, 0.0, 0.0), (0.3, 0.4, 0.45)))
+    y0 = 0.0 if flush else -0.02
+    lo, hi = np.array([-0.25, y0, 0.05]), np.array([0.25, y0 + 0.02, 0.4])
+    k = add_door(b, np.random.default_rng(0), "door", lo, hi, hinge, None, max_angle_rad=1.5)
+    obj = b.build()
+    shift = np.asarray(obj.params["recentred_by_m"])
+    return obj, k, lo + shift, hi + shift
+
+
+@pytest.mark.parametrize("flush", [False, True])
+@pytest.mark.parametrize("hinge", list(SIDES))
+def test_door_frames_on_every_side(hinge, flush):
+    """The spec's door frame on each side: z out of the front (-y), y from the hinge edge
+    to the free edge, the hinge line the slab's edge through its mid-thickness, opening a
+    positive turn about x that swings the free edge out of the front."""
+    obj, k, lo, hi = _door_on_a_box(hinge, flush)
+    part = obj.parts[k]
+    pose = obj.part_pose(k)
+    R, centre = pose[:3, :3], pose[:3, 3]
+    towards_hinge, along = SIDES[hinge]
+    assert np.allclose(R[:, 2], (0.0, -1.0, 0.0), atol=1e-12), "z is not the outward normal"
+    assert np.allclose(R[:, 1], -towards_hinge, atol=1e-12), "y does not run hinge -> free"
+    assert abs(R[along, 0]) == pytest.approx(1.0), "x is not parallel to the hinge edge"
+    assert np.allclose(centre, (lo + hi) / 2, atol=1e-12)
+    origin, axis = obj.joint_world(k)
+    mid = (lo + hi) / 2
+    edge = np.where(towards_hinge > 0, hi, np.where(towards_hinge < 0, lo, mid))
+    off = origin - edge
+    assert np.allclose(off - (off @ axis) * axis, 0.0, atol=1e-9), "hinge line off the edge"
+    assert np.allclose(np.abs(axis), np.eye(3)[along], atol=1e-12)
+    free_local = np.array([[0.0, part.extents[1] / 2, 0.0]])
+    free_rest = _moved(obj, k, free_local, 0.0)[0]
+    assert np.allclose(free_rest - mid, -towards_hinge * (hi - lo) / 2, atol=1e-9)
+    free_open = _moved(obj, k, free_local, 1.2)[0]
+    assert free_open[1] < free_rest[1] - 0.5 * part.extents[1] * np.sin(1.2) * 0.9, "opens in"
+    hinge_local = np.array([[e, -part.extents[1] / 2, 0.0] for e in (-0.2, 0.2)])
+    assert np.allclose(_moved(obj, k, hinge_local, 1.2), _moved(obj, k, hinge_local, 0.0))
+
+
+def _hinge_side(obj, k) -> str:
+    towards_hinge = -obj.part_pose(k)[:3, 1]
+    for name, (direction, _) in SIDES.items():
+        if np.allclose(towards_hinge, direction, atol=1e-9):
+            return name
+    raise AssertionError(f"{obj.category} {obj.parts[k].name}: hinge toward {towards_hinge}")
+
+
+def _door_sides(variety: str, seeds) -> dict[str, set[str]]:
+    sides: dict[str, set[str]] = {}
+    for s in seeds:
+        for cat in ("cabinet", "microwave", "washer", "oven"):
+            obj = generate_object(cat, np.random.default_rng([17, s]), variety=variety)
+            for k, part in enumerate(obj.parts):
+                if part.class_id == 4:
+                    sides.setdefault(cat, set()).add(_hinge_side(obj, k))
+    return sides
+
+
+def test_wide_doors_are_hinged_on_every_side_and_classic_ones_are_not():
+    wide = _door_sides("wide", range(40))
+    assert wide["cabinet"] == {"left", "right", "top", "bottom"}
+    assert wide["microwave"] == {"left", "right"} and wide["washer"] == {"left", "right"}
+    classic = _door_sides("classic", range(40))
+    assert "top" not in set().union(*classic.values())
+    assert classic["microwave"] == {"left"} and classic["washer"] == {"left"}
+
+
+def test_wide_cabinets_have_flush_doors_and_scaled_objects():
+    flush = overlay = 0
+    scales = []
+    for s in range(30):
+        obj = generate_object("cabinet", np.random.default_rng([23, s]), variety="wide")
+        scales.append(obj.params["scale"])
+        front = obj.bounds()[0, 1]
+        for k, part in enumerate(obj.parts):
+            if part.class_id == 4:
+                outer = obj.part_pose(k)[1, 3] - part.extents[2] / 2
+                flush += int(outer > front + 1e-6)
+                overlay += int(outer <= front + 1e-6)
+    assert flush > 0 and overlay > 0
+    assert 0.8 <= min(scales) < 0.9 and 1.15 < max(scales) <= 1.25

@@ -5,6 +5,10 @@ Knobs and buttons on a front panel use the mount frame x = +x, y = +z, z = -y (o
 on a top surface x = +x, y = +y, z = +z. Door and drawer frames are those of
 :mod:`yoeo_robot.synth.furniture` (an oven door is hinged at its bottom edge:
 x = +x, y = +z toward the free top edge, z = -y).
+
+In the wide variety a microwave's control panel is on either side (its door then hinged on
+the other), a washer's round door is hinged on either side, and knob, button and handle
+sizes and styles are broader.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ from yoeo_robot.synth.fixtures import (
 )
 from yoeo_robot.synth.furniture import (
     DOOR_LEFT_R,
+    DOOR_RIGHT_R,
     LID_BACK_R,
     X,
     Y,
@@ -66,7 +71,7 @@ def _panel_controls(
 ) -> None:
     knob_color = color(rng, "dark" if rng.random() < 0.6 else "metal")
     for i, x in enumerate(xs_knobs):
-        meshes, _ = knob_meshes(rng, knob_r)
+        meshes, _ = knob_meshes(rng, knob_r, wide=b.wide)
         add_fixture(
             b,
             8,
@@ -77,11 +82,11 @@ def _panel_controls(
             color_rgb=knob_color,
             limits=(0.0, rng.uniform(4.0, 5.5)),
         )
-    size = rng.uniform(0.008, 0.018)
+    size = rng.uniform(*((0.006, 0.028) if b.wide else (0.008, 0.018)))
     button_color = color(rng, "dark" if rng.random() < 0.5 else "appliance")
     zb = z_row if z_buttons is None else z_buttons
     for i, x in enumerate(xs_buttons):
-        meshes, travel = button_meshes(rng, size)
+        meshes, travel = button_meshes(rng, size, wide=b.wide)
         add_fixture(
             b,
             3,
@@ -95,12 +100,14 @@ def _panel_controls(
         )
 
 
-def build_oven(rng: np.random.Generator, require: int | None = None) -> ObjectBuilder:
+def build_oven(
+    rng: np.random.Generator, require: int | None = None, *, wide: bool = False
+) -> ObjectBuilder:
     """A range: bottom-hinged oven door, control knobs and buttons, storage drawer, cooktop.
 
     Classes 1, 3, 4, 5, 8.
     """
-    b = ObjectBuilder("oven")
+    b = ObjectBuilder("oven", wide=wide)
     W, D, H = rng.uniform(0.5, 0.9), rng.uniform(0.5, 0.68), rng.uniform(0.6, 0.95)
     t = rng.uniform(0.01, 0.02)
     zb = rng.uniform(0.0, 0.05)
@@ -118,7 +125,7 @@ def build_oven(rng: np.random.Generator, require: int | None = None) -> ObjectBu
     b.add_body(box_lohi((-W / 2 + t, -D / 2, z_panel - t), (W / 2 - t, D / 2 - t, z_panel)))
     if has_drawer:
         b.add_body(box_lohi((-W / 2 + t, -D / 2, z_div), (W / 2 - t, D / 2 - t, z_div + t)))
-    style = _style(rng, 1, color(rng, "appliance"))
+    style = _style(rng, 1, color(rng, "appliance"), wide=wide)
     gap = rng.uniform(0.002, 0.004)
     td = rng.uniform(0.03, 0.05)
     z_door0 = z_div + (t if has_drawer else 0.0)
@@ -186,9 +193,14 @@ def build_oven(rng: np.random.Generator, require: int | None = None) -> ObjectBu
     return b
 
 
-def build_microwave(rng: np.random.Generator, require: int | None = None) -> ObjectBuilder:
-    """A microwave: side-hinged door, buttons and dials on the right panel (classes 1, 3, 4, 8)."""
-    b = ObjectBuilder("microwave")
+def build_microwave(
+    rng: np.random.Generator, require: int | None = None, *, wide: bool = False
+) -> ObjectBuilder:
+    """A microwave: side-hinged door, buttons and dials on the panel beside it (1, 3, 4, 8).
+
+    Classic: the panel on the right, the door hinged on the left; wide: either way round.
+    """
+    b = ObjectBuilder("microwave", wide=wide)
     W, H, D = rng.uniform(0.4, 0.6), rng.uniform(0.25, 0.38), rng.uniform(0.3, 0.45)
     t = rng.uniform(0.008, 0.015)
     feet = 0.01
@@ -199,18 +211,32 @@ def build_microwave(rng: np.random.Generator, require: int | None = None) -> Obj
             b.add_body(cylinder(0.012, feet, c, sections=16))
     _shell(b, W, D, feet, H, t)
     x_split = -W / 2 + W * rng.uniform(0.62, 0.75)
-    b.add_body(box_lohi((x_split, -D / 2, feet + t), (W / 2 - t, D / 2 - t, H - t)))
+    # mirrored (wide only): the panel on the left, the door hinged on the right
+    sx = -1.0 if wide and rng.random() < 0.45 else 1.0
+
+    def span(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if sx > 0:
+            return lo, hi
+        return np.array([-hi[0], lo[1], lo[2]]), np.array([-lo[0], hi[1], hi[2]])
+
+    b.add_body(
+        box_lohi(
+            *span(np.array([x_split, -D / 2, feet + t]), np.array([W / 2 - t, D / 2 - t, H - t]))
+        )
+    )
     gap = rng.uniform(0.002, 0.004)
     td = rng.uniform(0.02, 0.035)
     handle = require == 1 or rng.random() < 0.6
-    style = _style(rng, 1, color(rng, "appliance" if rng.random() < 0.5 else "dark"))
+    style = _style(rng, 1, color(rng, "appliance" if rng.random() < 0.5 else "dark"), wide=wide)
     add_door(
         b,
         rng,
         "door",
-        np.array([-W / 2 + gap, -D / 2 - td, feet + gap]),
-        np.array([x_split - gap, -D / 2, H - gap]),
-        "left",
+        *span(
+            np.array([-W / 2 + gap, -D / 2 - td, feet + gap]),
+            np.array([x_split - gap, -D / 2, H - gap]),
+        ),
+        "left" if sx > 0 else "right",
         style if handle else None,
         max_angle_rad=rng.uniform(1.4, 1.9),
         handle_height_frac=0.5,
@@ -226,13 +252,15 @@ def build_microwave(rng: np.random.Generator, require: int | None = None) -> Obj
     if n_knobs == 0 and rows == 0:
         rows = 2
     x_mid = (x_split + W / 2) / 2
-    knob_r = min(rng.uniform(0.014, 0.024), 0.3 * panel_w)
+    knob_r = min(rng.uniform(*((0.01, 0.03) if wide else (0.014, 0.024))), 0.3 * panel_w)
     z_top = H - 0.04
     z_bottom = feet + 0.04
     knob_zs = list(np.linspace(z_bottom + knob_r + 0.02, H * 0.55, n_knobs)) if n_knobs else []
     button_top = z_top
     button_bottom = (max(knob_zs) + knob_r + 0.02) if knob_zs else z_bottom
-    size = min(rng.uniform(0.01, 0.02), 0.6 * panel_w / max(cols, 1))
+    size = min(
+        rng.uniform(*((0.007, 0.026) if wide else (0.01, 0.02))), 0.6 * panel_w / max(cols, 1)
+    )
     pitch_x = min(panel_w * 0.8 / max(cols, 1), 2.2 * size)
     xs_b, zs_b = [], []
     if rows:
@@ -246,36 +274,40 @@ def build_microwave(rng: np.random.Generator, require: int | None = None) -> Obj
         xs_b, zs_b = [x_mid], [button_top]
     knob_color = color(rng, "dark")
     for i, z in enumerate(knob_zs):
-        meshes, _ = knob_meshes(rng, knob_r)
+        meshes, _ = knob_meshes(rng, knob_r, wide=wide)
         add_fixture(
             b,
             8,
             f"knob{i}",
             meshes,
-            mount_T((x_mid, -D / 2, z), X, -Y),
+            mount_T((sx * x_mid, -D / 2, z), X, -Y),
             parent=-1,
             color_rgb=knob_color,
             limits=(0.0, rng.uniform(3.0, 5.5)),
         )
     button_color = color(rng, "dark" if rng.random() < 0.5 else "appliance")
     for i, (x, z) in enumerate(zip(xs_b, zs_b, strict=True)):
-        meshes, travel = button_meshes(rng, size)
+        meshes, travel = button_meshes(rng, size, wide=wide)
         add_fixture(
             b,
             3,
             f"button{i}",
             meshes,
-            mount_T((x, -D / 2, z), X, -Y),
+            mount_T((sx * x, -D / 2, z), X, -Y),
             parent=-1,
             color_rgb=button_color,
             limits=(0.0, travel),
             closed_probability=0.8,
         )
     b.params.update({"width_m": W, "depth_m": D, "height_m": H, "buttons": len(xs_b)})
+    if wide:
+        b.params["panel_side"] = "right" if sx > 0 else "left"
     return b
 
 
-def build_washer(rng: np.random.Generator, require: int | None = None) -> ObjectBuilder:
+def build_washer(
+    rng: np.random.Generator, require: int | None = None, *, wide: bool = False
+) -> ObjectBuilder:
     """A washing machine, front-loading (round door, detergent drawer) or top-loading (lid).
 
     Classes 1, 3, 4, 5, 7, 8.
@@ -283,7 +315,7 @@ def build_washer(rng: np.random.Generator, require: int | None = None) -> Object
     from shapely.geometry import Point
     from shapely.geometry import box as shapely_box
 
-    b = ObjectBuilder("washer")
+    b = ObjectBuilder("washer", wide=wide)
     W, D, H = rng.uniform(0.55, 0.7), rng.uniform(0.5, 0.65), rng.uniform(0.8, 0.9)
     t = rng.uniform(0.01, 0.018)
     b.body_color = color(rng, "appliance")
@@ -396,35 +428,39 @@ def build_washer(rng: np.random.Generator, require: int | None = None) -> Object
     td = rng.uniform(0.03, 0.06)
     bulge = rng.uniform(0.005, 0.015)
     hinge_w = rng.uniform(0.02, 0.04)
+    # hinged on the right (wide only): the hinge block and the handle change sides
+    sx = -1.0 if wide and rng.random() < 0.4 else 1.0
     y_door = -D / 2 - td / 2
     door_meshes = [
         cylinder(rd, td, (0.0, y_door, zc), axis=(0.0, 1.0, 0.0), sections=48),
         cylinder(
             rd * 0.72, bulge, (0.0, -D / 2 - td - bulge / 2, zc), axis=(0.0, 1.0, 0.0), sections=48
         ),
-        box_lohi((-rd - hinge_w, -D / 2 - td, zc - 0.04), (-rd + 0.01, -D / 2, zc + 0.04)),
+        box_lohi((-rd - hinge_w, -D / 2 - td, zc - 0.04), (-rd + 0.01, -D / 2, zc + 0.04))
+        if sx > 0
+        else box_lohi((rd - 0.01, -D / 2 - td, zc - 0.04), (rd + hinge_w, -D / 2, zc + 0.04)),
     ]
     door = b.add_part(
         4,
         "door",
         door_meshes,
-        DOOR_LEFT_R,
+        DOOR_LEFT_R if sx > 0 else DOOR_RIGHT_R,
         limits=(0.0, rng.uniform(1.4, 1.9)),
         color=color(rng, "appliance" if rng.random() < 0.5 else "glass"),
     )
     if require == 1 or rng.random() < 0.3:
-        meshes, _ = line_handle_meshes(rng, rng.uniform(0.06, 0.12))
+        meshes, _ = line_handle_meshes(rng, rng.uniform(0.06, 0.12), wide=wide)
         add_fixture(
             b,
             1,
             "door_handle",
             meshes,
-            mount_T((rd * 0.8, -D / 2 - td, zc), Z, -Y),
+            mount_T((sx * rd * 0.8, -D / 2 - td, zc), Z, -Y),
             parent=door,
             color_rgb=color(rng, "dark"),
         )
     if has_drawer:
-        style = _style(rng, None, color(rng, "appliance"))
+        style = _style(rng, None, color(rng, "appliance"), wide=wide)
         add_drawer(
             b,
             rng,

@@ -325,6 +325,8 @@ class ObjectBuilder:
     Parts are given as meshes in the object frame (every joint at rest) plus the rotation
     ``R`` whose columns are the part's canonical x, y, z axes in the object frame; the box
     (centre and extents) is then the exact bounding box of the mesh along those axes.
+    ``wide`` asks the category builders for the wide variety (more door sides, part
+    styles and broader sizes; see :func:`yoeo_robot.synth.objects.generate_object`).
     """
 
     category: str
@@ -332,6 +334,7 @@ class ObjectBuilder:
     specs: list[_PartSpec] = field(default_factory=list)
     params: dict[str, Any] = field(default_factory=dict)
     body_color: Color = (200, 200, 200)
+    wide: bool = False
 
     def add_body(self, *meshes: trimesh.Trimesh) -> None:
         self.body_meshes.extend(meshes)
@@ -377,6 +380,40 @@ class ObjectBuilder:
         )
         return len(self.specs) - 1
 
+    def _scaled(self, scale: float) -> ObjectBuilder:
+        """A copy of this builder with everything scaled by ``scale`` about the origin."""
+        body = []
+        for mesh in self.body_meshes:
+            m = mesh.copy()
+            m.apply_scale(scale)
+            body.append(m)
+        specs = []
+        for spec in self.specs:
+            T = spec.object_T_rest.copy()
+            T[:3, 3] *= scale
+            prismatic = JOINT_PRIORS[spec.class_id].joint_type == JointType.prismatic
+            limits = (spec.limits[0] * scale, spec.limits[1] * scale) if prismatic else spec.limits
+            mesh_local = trimesh.Trimesh(
+                vertices=spec.mesh_local.vertices * scale,
+                faces=spec.mesh_local.faces,
+                process=False,
+            )
+            specs.append(
+                _PartSpec(
+                    name=spec.name,
+                    class_id=spec.class_id,
+                    mesh_local=mesh_local,
+                    extents=spec.extents * scale,
+                    object_T_rest=T,
+                    parent=spec.parent,
+                    limits=limits,
+                    color=spec.color,
+                    closed_probability=spec.closed_probability,
+                )
+            )
+        params = {**self.params, "scale": scale}
+        return ObjectBuilder(self.category, body, specs, params, self.body_color, self.wide)
+
     def object_T_rest(self, k: int) -> np.ndarray:
         """Part ``k``'s canonical frame at rest in the object frame (4x4)."""
         return self.specs[k].object_T_rest
@@ -384,12 +421,17 @@ class ObjectBuilder:
     def extents(self, k: int) -> np.ndarray:
         return self.specs[k].extents
 
-    def build(self) -> ArticulatedObject:
+    def build(self, scale: float = 1.0) -> ArticulatedObject:
         """Freeze into an :class:`ArticulatedObject` (joints from the class priors).
 
-        The whole object is first shifted so that, at rest, its footprint is centred on
-        the z axis and its lowest point lies on z = 0.
+        ``scale`` first scales the whole object about the origin (every mesh, box and
+        prismatic limit; angles are kept). The whole object is then shifted so that, at
+        rest, its footprint is centred on the z axis and its lowest point lies on z = 0.
         """
+        if not (np.isfinite(scale) and scale > 0):
+            raise ValueError(f"scale must be > 0, got {scale}")
+        if scale != 1.0:
+            return self._scaled(float(scale)).build()
         points = [m.vertices for m in self.body_meshes]
         for spec in self.specs:
             T = spec.object_T_rest
@@ -401,6 +443,8 @@ class ObjectBuilder:
         body.apply_translation(shift)
         rest = [make_T(None, shift) @ spec.object_T_rest for spec in self.specs]
         params = {**self.params, "recentred_by_m": [float(v) for v in shift]}
+        if self.wide:
+            params["variety"] = "wide"
         parts = []
         for spec, object_T_rest in zip(self.specs, rest, strict=True):
             prior = JOINT_PRIORS[spec.class_id]

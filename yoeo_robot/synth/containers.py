@@ -59,9 +59,11 @@ def _handle_cross_section(rng: np.random.Generator) -> tuple[np.ndarray, float]:
     return rect_cross_section(thick, width), float(np.hypot(thick, width) / 2)
 
 
-def build_bucket(rng: np.random.Generator, require: int | None = None) -> ObjectBuilder:
+def build_bucket(
+    rng: np.random.Generator, require: int | None = None, *, wide: bool = False
+) -> ObjectBuilder:
     """A round bucket with an arc handle on two side pivots (class 9)."""
-    b = ObjectBuilder("bucket")
+    b = ObjectBuilder("bucket", wide=wide)
     h = rng.uniform(0.16, 0.4)
     r_top = h * rng.uniform(0.38, 0.6)
     r_bot = r_top * rng.uniform(0.7, 0.95)
@@ -111,9 +113,11 @@ def build_bucket(rng: np.random.Generator, require: int | None = None) -> Object
     return b
 
 
-def build_basket(rng: np.random.Generator, require: int | None = None) -> ObjectBuilder:
+def build_basket(
+    rng: np.random.Generator, require: int | None = None, *, wide: bool = False
+) -> ObjectBuilder:
     """A rectangular basket with an arc handle across it (class 9)."""
-    b = ObjectBuilder("basket")
+    b = ObjectBuilder("basket", wide=wide)
     length = rng.uniform(0.2, 0.5)
     width = length * rng.uniform(0.5, 0.8)
     h = rng.uniform(0.08, 0.3)
@@ -149,9 +153,11 @@ def build_basket(rng: np.random.Generator, require: int | None = None) -> Object
     return b
 
 
-def build_jar(rng: np.random.Generator, require: int | None = None) -> ObjectBuilder:
+def build_jar(
+    rng: np.random.Generator, require: int | None = None, *, wide: bool = False
+) -> ObjectBuilder:
     """A jar with a screw-cap-like lid that lifts off along +z (class 6)."""
-    b = ObjectBuilder("jar")
+    b = ObjectBuilder("jar", wide=wide)
     r = rng.uniform(0.04, 0.11)
     h = rng.uniform(0.09, 0.25)
     wall = rng.uniform(0.002, 0.005)
@@ -198,9 +204,11 @@ def build_jar(rng: np.random.Generator, require: int | None = None) -> ObjectBui
     return b
 
 
-def build_pot(rng: np.random.Generator, require: int | None = None) -> ObjectBuilder:
+def build_pot(
+    rng: np.random.Generator, require: int | None = None, *, wide: bool = False
+) -> ObjectBuilder:
     """A cooking pot: side loop handles and a lid with a knob or bar (classes 1, 2, 6)."""
-    b = ObjectBuilder("pot")
+    b = ObjectBuilder("pot", wide=wide)
     r = rng.uniform(0.07, 0.16)
     h = rng.uniform(0.06, 0.18)
     wall = rng.uniform(0.002, 0.004)
@@ -215,7 +223,7 @@ def build_pot(rng: np.random.Generator, require: int | None = None) -> ObjectBui
         style = ("bar", "box_bar", "bow")[int(rng.integers(3))]
         z = h * rng.uniform(0.65, 0.85)
         for side, sx in (("left", -1.0), ("right", 1.0)):
-            meshes, _ = line_handle_meshes(rng, length, style)
+            meshes, _ = line_handle_meshes(rng, length, style, wide=wide)
             add_fixture(
                 b,
                 1,
@@ -246,9 +254,9 @@ def build_pot(rng: np.random.Generator, require: int | None = None) -> ObjectBui
     )
     top = np.array([0.0, 0.0, h + lid_t + dome])
     if lid_handle_cls == 2:
-        meshes, _ = round_handle_meshes(rng, rng.uniform(0.012, 0.025))
+        meshes, _ = round_handle_meshes(rng, rng.uniform(0.012, 0.025), wide=wide)
     else:
-        meshes, _ = line_handle_meshes(rng, rng.uniform(0.06, 0.1))
+        meshes, _ = line_handle_meshes(rng, rng.uniform(0.06, 0.1), wide=wide)
     add_fixture(
         b,
         lid_handle_cls,
@@ -262,9 +270,11 @@ def build_pot(rng: np.random.Generator, require: int | None = None) -> ObjectBui
     return b
 
 
-def build_bin(rng: np.random.Generator, require: int | None = None) -> ObjectBuilder:
+def build_bin(
+    rng: np.random.Generator, require: int | None = None, *, wide: bool = False
+) -> ObjectBuilder:
     """A waste bin, round or square, with a lid hinged at the back (classes 1, 2, 7)."""
-    b = ObjectBuilder("bin")
+    b = ObjectBuilder("bin", wide=wide)
     h = rng.uniform(0.25, 0.7)
     if require == 2 or rng.random() < 0.4:
         W = rng.uniform(0.2, 0.45)
@@ -304,7 +314,7 @@ def build_bin(rng: np.random.Generator, require: int | None = None) -> ObjectBui
         7, "lid", lid_meshes, LID_BACK_R, limits=(0.0, rng.uniform(1.2, 1.8)), color=lid_color
     )
     if require == 1 or rng.random() < 0.4:
-        meshes, _ = line_handle_meshes(rng, rng.uniform(0.06, 0.12))
+        meshes, _ = line_handle_meshes(rng, rng.uniform(0.06, 0.12), wide=wide)
         add_fixture(
             b,
             1,

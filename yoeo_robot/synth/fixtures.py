@@ -18,14 +18,19 @@ from yoeo_robot.synth.articulated import Color, ObjectBuilder
 from yoeo_robot.synth.shapes import (
     box_lohi,
     cylinder,
+    revolve,
     rotation_from_xz,
     sphere,
     transformed,
 )
 
 __all__ = [
+    "KNOB_STYLES",
     "LINE_HANDLE_STYLES",
     "ROUND_HANDLE_STYLES",
+    "WIDE_KNOB_STYLES",
+    "WIDE_LINE_HANDLE_STYLES",
+    "WIDE_ROUND_HANDLE_STYLES",
     "add_fixture",
     "button_meshes",
     "color",
@@ -37,6 +42,12 @@ __all__ = [
 
 LINE_HANDLE_STYLES = ("bar", "box_bar", "bow")
 ROUND_HANDLE_STYLES = ("mushroom", "ball", "ss_knob")
+KNOB_STYLES = ("grip", "skirt", "ss_knob")
+# The wide variety (``yoeo-robot synth --variety wide``) adds styles and widens every range;
+# the classic one draws exactly what the shipped checkpoint was trained on.
+WIDE_LINE_HANDLE_STYLES = (*LINE_HANDLE_STYLES, "flat_pull", "rail")
+WIDE_ROUND_HANDLE_STYLES = (*ROUND_HANDLE_STYLES, "cylinder", "cone")
+WIDE_KNOB_STYLES = (*KNOB_STYLES, "tall", "cone")
 
 _PALETTES: dict[str, list[Color]] = {
     "wood": [(150, 111, 51), (181, 136, 99), (120, 81, 45), (205, 170, 125), (92, 64, 51)],
@@ -89,30 +100,39 @@ def add_fixture(
     )
 
 
+def _wide_or(wide: bool, classic: tuple[float, float], broad: tuple[float, float]):
+    """The classic range, or the broad one in the wide variety."""
+    return broad if wide else classic
+
+
 def line_handle_meshes(
-    rng: np.random.Generator, length_m: float, style: str | None = None
+    rng: np.random.Generator, length_m: float, style: str | None = None, *, wide: bool = False
 ) -> tuple[list[trimesh.Trimesh], str]:
     """A bar handle of overall length ``length_m`` (mount frame); returns (meshes, style).
 
     Styles: ``bar`` (round bar on two posts), ``box_bar`` (rectangular bar and posts),
-    ``bow`` (scene-synthesizer's curved handle, its legs standing on the surface).
+    ``bow`` (scene-synthesizer's curved handle, its legs standing on the surface); with
+    ``wide`` also ``flat_pull`` (a flat plate on one central block, pinched rather than
+    hooked) and ``rail`` (a thick tube on posts at its very ends), and every size range
+    (bar radius, stand-off, post inset) is broader.
     """
-    style = style or LINE_HANDLE_STYLES[int(rng.integers(len(LINE_HANDLE_STYLES)))]
+    styles = WIDE_LINE_HANDLE_STYLES if wide else LINE_HANDLE_STYLES
+    style = style or styles[int(rng.integers(len(styles)))]
     half = length_m / 2.0
     if style == "bar":
-        r = rng.uniform(0.004, 0.008)
-        standoff = rng.uniform(0.018, 0.035)
+        r = rng.uniform(*_wide_or(wide, (0.004, 0.008), (0.003, 0.011)))
+        standoff = rng.uniform(*_wide_or(wide, (0.018, 0.035), (0.015, 0.045)))
         r_post = r * rng.uniform(0.7, 1.0)
-        inset = r_post + rng.uniform(0.0, 0.15) * length_m
+        inset = r_post + rng.uniform(0.0, 0.2 if wide else 0.15) * length_m
         meshes = [cylinder(r, length_m, (0.0, 0.0, standoff), axis=(1.0, 0.0, 0.0), sections=16)]
         for sx in (-1.0, 1.0):
             x = sx * (half - inset)
             meshes.append(cylinder(r_post, standoff, (x, 0.0, standoff / 2.0), sections=12))
         return meshes, style
     if style == "box_bar":
-        width = rng.uniform(0.008, 0.02)
-        thick = rng.uniform(0.005, 0.012)
-        standoff = rng.uniform(0.015, 0.03)
+        width = rng.uniform(*_wide_or(wide, (0.008, 0.02), (0.006, 0.03)))
+        thick = rng.uniform(*_wide_or(wide, (0.005, 0.012), (0.004, 0.015)))
+        standoff = rng.uniform(*_wide_or(wide, (0.015, 0.03), (0.012, 0.04)))
         post = rng.uniform(0.006, 0.012)
         inset = rng.uniform(0.0, 0.12) * length_m
         meshes = [box_lohi((-half, -width / 2, standoff), (half, width / 2, standoff + thick))]
@@ -127,8 +147,8 @@ def line_handle_meshes(
 
         # scene-synthesizer's ``height`` is how far the grip stands off the surface (its
         # spine's depth), its ``depth`` the bar's cross-section
-        standoff = rng.uniform(0.02, 0.04)
-        thickness = rng.uniform(0.008, 0.016)
+        standoff = rng.uniform(*_wide_or(wide, (0.02, 0.04), (0.018, 0.05)))
+        thickness = rng.uniform(*_wide_or(wide, (0.008, 0.016), (0.006, 0.02)))
         asset = procedural_assets.HandleAsset(
             width=length_m,
             height=standoff,
@@ -151,22 +171,49 @@ def line_handle_meshes(
             ]
         )
         return [transformed(mesh, to_mount)], style
-    raise ValueError(
-        f"unknown line handle style {style!r} (valid: {', '.join(LINE_HANDLE_STYLES)})"
-    )
+    if style == "flat_pull":
+        width = rng.uniform(0.015, 0.035)
+        thick = rng.uniform(0.003, 0.007)
+        standoff = rng.uniform(0.015, 0.03)
+        block = min(rng.uniform(0.2, 0.45) * length_m, length_m - 0.01)
+        meshes = [box_lohi((-half, -width / 2, standoff), (half, width / 2, standoff + thick))]
+        meshes.append(box_lohi((-block / 2, -width / 3, 0.0), (block / 2, width / 3, standoff)))
+        return meshes, style
+    if style == "rail":
+        r = rng.uniform(0.007, 0.014)
+        standoff = rng.uniform(0.03, 0.055)
+        meshes = [
+            cylinder(r, length_m - 2 * r, (0.0, 0.0, standoff), axis=(1.0, 0.0, 0.0), sections=16)
+        ]
+        for sx in (-1.0, 1.0):
+            x = sx * (half - r)
+            meshes.append(cylinder(r, standoff, (x, 0.0, standoff / 2.0), sections=16))
+            meshes.append(sphere(r, (x, 0.0, standoff)))
+        return meshes, style
+    raise ValueError(f"unknown line handle style {style!r} (valid: {', '.join(styles)})")
 
 
 def round_handle_meshes(
-    rng: np.random.Generator, radius_m: float | None = None, style: str | None = None
+    rng: np.random.Generator,
+    radius_m: float | None = None,
+    style: str | None = None,
+    *,
+    wide: bool = False,
 ) -> tuple[list[trimesh.Trimesh], str]:
     """A round knob-like fixed handle (mount frame, axis z); returns (meshes, style).
 
     Styles: ``mushroom`` (stem and disc cap), ``ball`` (stem and sphere),
-    ``ss_knob`` (scene-synthesizer's turned knob).
+    ``ss_knob`` (scene-synthesizer's turned knob); with ``wide`` also ``cylinder`` (a plain
+    drum) and ``cone`` (a flared frustum, wider at its face), and broader sizes.
     """
-    style = style or ROUND_HANDLE_STYLES[int(rng.integers(len(ROUND_HANDLE_STYLES)))]
-    rc = radius_m if radius_m is not None else rng.uniform(0.009, 0.02)
-    stem_h = rng.uniform(0.012, 0.025)
+    styles = WIDE_ROUND_HANDLE_STYLES if wide else ROUND_HANDLE_STYLES
+    style = style or styles[int(rng.integers(len(styles)))]
+    rc = (
+        radius_m
+        if radius_m is not None
+        else rng.uniform(*_wide_or(wide, (0.009, 0.02), (0.007, 0.03)))
+    )
+    stem_h = rng.uniform(*_wide_or(wide, (0.012, 0.025), (0.008, 0.035)))
     r_stem = rc * rng.uniform(0.35, 0.6)
     if style == "mushroom":
         cap_t = rng.uniform(0.006, 0.014)
@@ -186,21 +233,32 @@ def round_handle_meshes(
             width=2 * rc, height=2 * rc, depth=stem_h + rc, num_sections=32, num_depth_sections=12
         )
         return [trimesh.util.concatenate(list(asset.as_trimesh_scene().dump()))], style
-    raise ValueError(
-        f"unknown round handle style {style!r} (valid: {', '.join(ROUND_HANDLE_STYLES)})"
-    )
+    if style == "cylinder":
+        height = stem_h + rng.uniform(0.004, 0.012)
+        return [cylinder(rc, height, (0.0, 0.0, height / 2.0), sections=32)], style
+    if style == "cone":
+        height = stem_h + rng.uniform(0.004, 0.012)
+        return [revolve([(0.0, 0.0), (r_stem, 0.0), (rc, height), (0.0, height)], 32)], style
+    raise ValueError(f"unknown round handle style {style!r} (valid: {', '.join(styles)})")
 
 
 def knob_meshes(
-    rng: np.random.Generator, radius_m: float | None = None
+    rng: np.random.Generator, radius_m: float | None = None, *, wide: bool = False
 ) -> tuple[list[trimesh.Trimesh], str]:
     """An appliance dial (mount frame, rotation axis z through the origin).
 
     The shape is symmetric under x -> -x and y -> -y, so its box centre lies on the axis.
+    With ``wide`` the heights are broader and ``tall`` (a narrow drum with a ridge across
+    it) and ``cone`` (a frustum with a ridge) join the styles.
     """
-    r = radius_m if radius_m is not None else rng.uniform(0.012, 0.028)
-    height = rng.uniform(0.012, 0.028)
-    style = ("grip", "skirt", "ss_knob")[int(rng.integers(3))]
+    r = (
+        radius_m
+        if radius_m is not None
+        else rng.uniform(*_wide_or(wide, (0.012, 0.028), (0.008, 0.035)))
+    )
+    height = rng.uniform(*_wide_or(wide, (0.012, 0.028), (0.008, 0.035)))
+    styles = WIDE_KNOB_STYLES if wide else KNOB_STYLES
+    style = styles[int(rng.integers(len(styles)))]
     if style == "ss_knob":
         from scene_synthesizer import procedural_assets
 
@@ -208,13 +266,18 @@ def knob_meshes(
             width=2 * r, height=2 * r, depth=height, num_sections=32, num_depth_sections=12
         )
         return [trimesh.util.concatenate(list(asset.as_trimesh_scene().dump()))], style
-    meshes = [cylinder(r, height, (0.0, 0.0, height / 2.0), sections=32)]
-    if style == "grip":
-        grip_h = rng.uniform(0.006, 0.014)
+    if style == "tall":
+        r = min(r, rng.uniform(0.006, 0.013))
+        height = max(height, rng.uniform(0.02, 0.04))
+    if style == "cone":
+        meshes = [revolve([(0.0, 0.0), (r, 0.0), (0.6 * r, height), (0.0, height)], 32)]
+    else:
+        meshes = [cylinder(r, height, (0.0, 0.0, height / 2.0), sections=32)]
+    if style in ("grip", "tall", "cone"):
+        grip_h = rng.uniform(0.006, 0.014) if style == "grip" else rng.uniform(0.002, 0.005)
         grip_w = r * rng.uniform(0.25, 0.45)
-        meshes.append(
-            box_lohi((-0.9 * r, -grip_w / 2, height), (0.9 * r, grip_w / 2, height + grip_h))
-        )
+        reach = 0.9 * r if style != "cone" else 0.55 * r
+        meshes.append(box_lohi((-reach, -grip_w / 2, height), (reach, grip_w / 2, height + grip_h)))
     else:
         skirt_t = rng.uniform(0.002, 0.004)
         meshes.append(cylinder(1.25 * r, skirt_t, (0.0, 0.0, skirt_t / 2.0), sections=32))
@@ -222,14 +285,32 @@ def knob_meshes(
 
 
 def button_meshes(
-    rng: np.random.Generator, size_m: float | None = None
+    rng: np.random.Generator, size_m: float | None = None, *, wide: bool = False
 ) -> tuple[list[trimesh.Trimesh], float]:
-    """A push button standing on the surface (mount frame); returns (meshes, travel [m])."""
-    protrusion = rng.uniform(0.003, 0.008)
+    """A push button standing on the surface (mount frame); returns (meshes, travel [m]).
+
+    With ``wide`` buttons stand further out, come larger and smaller, and a third are domed.
+    """
+    protrusion = rng.uniform(*_wide_or(wide, (0.003, 0.008), (0.002, 0.014)))
     travel = protrusion * rng.uniform(0.4, 0.8)
+    if wide and rng.random() < 0.33:
+        r = size_m / 2.0 if size_m is not None else rng.uniform(0.004, 0.016)
+        dome = [(0.0, 0.0), (r, 0.0), (r, 0.4 * protrusion)]
+        dome += [(r * np.cos(a), 0.4 * protrusion + 0.6 * protrusion * np.sin(a))
+                 for a in np.linspace(0.3, np.pi / 2, 5)]  # fmt: skip
+        dome[-1] = (0.0, protrusion)
+        return [revolve(dome, 24)], travel
     if rng.random() < 0.5:
-        r = size_m / 2.0 if size_m is not None else rng.uniform(0.004, 0.011)
+        r = (
+            size_m / 2.0
+            if size_m is not None
+            else rng.uniform(*_wide_or(wide, (0.004, 0.011), (0.003, 0.016)))
+        )
         return [cylinder(r, protrusion, (0.0, 0.0, protrusion / 2.0), sections=24)], travel
-    w = size_m if size_m is not None else rng.uniform(0.008, 0.025)
+    w = (
+        size_m
+        if size_m is not None
+        else rng.uniform(*_wide_or(wide, (0.008, 0.025), (0.006, 0.035)))
+    )
     h = w * rng.uniform(0.5, 1.0)
     return [box_lohi((-w / 2, -h / 2, 0.0), (w / 2, h / 2, protrusion))], travel

@@ -6,8 +6,11 @@ y = -depth/2 facing -y, x to the right of a viewer in front.
 Canonical frames used here (columns in the object frame):
 - drawer: x = +x, y = +z (up), z = -y (pull direction).
 - door hinged on the viewer's left: x = -z, y = +x (toward the free edge), z = -y;
-  hinged on the right: x = +z, y = -x, z = -y; the hinge line is the box edge
-  (y = -ey/2, z = 0), so opening (+ about x) swings the free edge out toward -y.
+  hinged on the right: x = +z, y = -x, z = -y; at the bottom (a drop-down door):
+  x = +x, y = +z, z = -y; at the top (a flap): x = -x, y = -z, z = -y. The hinge line is
+  the box edge (y = -ey/2, z = 0), so opening (+ about x) swings the free edge out toward -y.
+- doors are overlay (a slab in front of the carcass) or, in the wide variety, also flush
+  (inset in the carcass, its face in the front plane).
 - lid hinged at the back: x = -x, y = -y (toward the front, free edge), z = +z.
 """
 
@@ -21,6 +24,10 @@ import trimesh
 
 from yoeo_robot.synth.articulated import Color, ObjectBuilder
 from yoeo_robot.synth.fixtures import (
+    LINE_HANDLE_STYLES,
+    ROUND_HANDLE_STYLES,
+    WIDE_LINE_HANDLE_STYLES,
+    WIDE_ROUND_HANDLE_STYLES,
     add_fixture,
     color,
     line_handle_meshes,
@@ -30,8 +37,11 @@ from yoeo_robot.synth.fixtures import (
 from yoeo_robot.synth.shapes import box_lohi, rotation_from_xz, rotation_from_yz
 
 __all__ = [
+    "DOOR_BOTTOM_R",
     "DOOR_LEFT_R",
     "DOOR_RIGHT_R",
+    "DOOR_SIDES",
+    "DOOR_TOP_R",
     "DRAWER_R",
     "LID_BACK_R",
     "add_door",
@@ -52,6 +62,15 @@ Z = np.array([0.0, 0.0, 1.0])
 DRAWER_R = rotation_from_xz(X, -Y)
 DOOR_LEFT_R = rotation_from_yz(X, -Y)
 DOOR_RIGHT_R = rotation_from_yz(-X, -Y)
+DOOR_BOTTOM_R = rotation_from_yz(Z, -Y)
+DOOR_TOP_R = rotation_from_yz(-Z, -Y)
+DOOR_SIDES: dict[str, np.ndarray] = {
+    "left": DOOR_LEFT_R,
+    "right": DOOR_RIGHT_R,
+    "bottom": DOOR_BOTTOM_R,
+    "top": DOOR_TOP_R,
+}
+"""The hinge side of a front door (as a viewer in front sees it) -> its canonical axes."""
 LID_BACK_R = rotation_from_yz(-Y, Z)
 
 
@@ -71,11 +90,15 @@ class _Style:
     front_color: Color
 
 
-def _style(rng: np.random.Generator, require: int | None, front_color: Color) -> _Style:
+def _style(
+    rng: np.random.Generator, require: int | None, front_color: Color, *, wide: bool = False
+) -> _Style:
+    lines = WIDE_LINE_HANDLE_STYLES if wide else LINE_HANDLE_STYLES
+    rounds = WIDE_ROUND_HANDLE_STYLES if wide else ROUND_HANDLE_STYLES
     return _Style(
         handle_cls=handle_class(rng, require),
-        line_style=("bar", "box_bar", "bow")[int(rng.integers(3))],
-        round_style=("mushroom", "ball", "ss_knob")[int(rng.integers(3))],
+        line_style=lines[int(rng.integers(len(lines)))],
+        round_style=rounds[int(rng.integers(len(rounds)))],
         handle_color=color(rng, "metal" if rng.random() < 0.7 else "dark"),
         front_color=front_color,
     )
@@ -99,16 +122,21 @@ def add_front_handle(
 
     ``center`` lies on the panel's outer surface, ``x_dir`` along the handle bar,
     ``z_dir`` the panel's outward normal; several handles are spaced along ``x_dir``.
+    In the builder's wide variety a line handle's length is 12-85 % of ``panel_length_m``
+    (4-70 cm) instead of 25-60 % (5-45 cm).
     """
     out = []
     offsets = [0.0] if count == 1 else list(np.linspace(-spacing_m / 2, spacing_m / 2, count))
     for i, off in enumerate(offsets):
         c = np.asarray(center, dtype=float) + off * np.asarray(x_dir, dtype=float)
         if style.handle_cls == 1:
-            length = float(np.clip(rng.uniform(0.25, 0.6) * panel_length_m, 0.05, 0.45))
-            meshes, _ = line_handle_meshes(rng, length, style.line_style)
+            if b.wide:
+                length = float(np.clip(rng.uniform(0.12, 0.85) * panel_length_m, 0.04, 0.7))
+            else:
+                length = float(np.clip(rng.uniform(0.25, 0.6) * panel_length_m, 0.05, 0.45))
+            meshes, _ = line_handle_meshes(rng, length, style.line_style, wide=b.wide)
         else:
-            meshes, _ = round_handle_meshes(rng, None, style.round_style)
+            meshes, _ = round_handle_meshes(rng, None, style.round_style, wide=b.wide)
         out.append(
             add_fixture(
                 b,
@@ -206,19 +234,18 @@ def add_door(
     handle_height_frac: float | None = None,
     extra_meshes: Sequence[trimesh.Trimesh] = (),
 ) -> int:
-    """An overlay door slab ``lo..hi`` hinged on the ``left``, ``right`` or ``bottom`` edge.
+    """A door slab ``lo..hi`` hinged on its ``left``, ``right``, ``bottom`` or ``top`` edge.
 
-    ``extra_meshes`` (a window pane ...) belong to the door and must lie within its outer
-    face's outline, so the hinge edge stays the box edge.
+    The slab is overlay or flush as the caller places it (the hinge line runs along the
+    hinge edge through the slab's mid-thickness either way). ``extra_meshes`` (a window
+    pane ...) belong to the door and must lie within its outer face's outline, so the hinge
+    edge stays the box edge. The handle goes near the free edge; in the builder's wide
+    variety its distance from that edge, its height along it and its direction (along or
+    across the edge) vary more.
     """
-    if hinge == "left":
-        R = DOOR_LEFT_R
-    elif hinge == "right":
-        R = DOOR_RIGHT_R
-    elif hinge == "bottom":
-        R = rotation_from_yz(Z, -Y)
-    else:
-        raise ValueError(f"unknown hinge side {hinge!r} (valid: left, right, bottom)")
+    if hinge not in DOOR_SIDES:
+        raise ValueError(f"unknown hinge side {hinge!r} (valid: {', '.join(DOOR_SIDES)})")
+    R = DOOR_SIDES[hinge]
     upper = max_angle_rad if max_angle_rad is not None else rng.uniform(1.4, 2.0)
     door_color = style.front_color if style is not None else color(rng, "paint")
     meshes = [box_lohi(lo, hi), *extra_meshes]
@@ -226,15 +253,29 @@ def add_door(
     if with_handle and style is not None:
         w = hi[0] - lo[0]
         h = hi[2] - lo[2]
-        margin = min(rng.uniform(0.03, 0.07), 0.2 * (w if hinge != "bottom" else h))
+        across = w if hinge in ("left", "right") else h
+        if b.wide:
+            margin = min(rng.uniform(0.02, 0.12), 0.25 * across)
+        else:
+            margin = min(rng.uniform(0.03, 0.07), 0.2 * across)
         frac = handle_height_frac if handle_height_frac is not None else rng.uniform(0.45, 0.8)
-        if hinge == "bottom":
-            c = np.array([(lo[0] + hi[0]) / 2, lo[1], hi[2] - margin])
+        if b.wide and handle_height_frac is None:
+            frac = rng.uniform(0.2, 0.9)
+        if hinge in ("bottom", "top"):
+            z = hi[2] - margin if hinge == "bottom" else lo[2] + margin
+            x = (lo[0] + hi[0]) / 2
+            if b.wide and rng.random() < 0.3:
+                x = lo[0] + w * frac
+            c = np.array([x, lo[1], z])
             add_front_handle(b, rng, k, c, X, -Y, w, style, name=name)
         else:
             x = hi[0] - margin if hinge == "left" else lo[0] + margin
             c = np.array([x, lo[1], lo[2] + frac * h])
-            add_front_handle(b, rng, k, c, Z, -Y, min(h, 0.6), style, name=name)
+            if b.wide and style.handle_cls == 1 and rng.random() < 0.25:
+                # a short bar across the free edge rather than along it
+                add_front_handle(b, rng, k, c, X, -Y, min(2 * margin, w / 2), style, name=name)
+            else:
+                add_front_handle(b, rng, k, c, Z, -Y, min(h, 0.6), style, name=name)
     return k
 
 
@@ -279,7 +320,7 @@ def _frontal_storage(
     t = inner["t"]
     carcass_color = color(rng, "wood" if rng.random() < 0.5 else "paint")
     front_color = carcass_color if rng.random() < 0.6 else color(rng, "paint")
-    style = _style(rng, require, front_color)
+    style = _style(rng, require, front_color, wide=b.wide)
     overlay = rng.random() < 0.7
     gap = rng.uniform(0.002, 0.004)
     back_y = D / 2 - inner["tb"]
@@ -297,6 +338,7 @@ def _frontal_storage(
     widths = _split(inner_w - (n_cols - 1) * t, n_cols, rng, 0.25)
     cells = []  # (x0, x1, z0, z1)
     column_of: list[int] = []
+    row_of: list[tuple[int, int]] = []  # (row from the bottom, rows in the column)
     x = inner["x0"]
     for ci, w in enumerate(widths):
         if ci > 0:
@@ -315,6 +357,7 @@ def _frontal_storage(
                 z += t
             cells.append([x, x + w, z, z + h])
             column_of.append(ci)
+            row_of.append((ri, n_rows))
             z += h
         x += w
 
@@ -361,14 +404,26 @@ def _frontal_storage(
                 with_handle=with_handle,
             )
         elif kind == "door":
-            # Doors are always overlay: the hinge line on the slab's mid-plane then clears
-            # the carcass at every angle.
-            dlo = np.array([x0 - t / 2 + gap, y_face - tf, z0 - t / 2 + gap])
-            dhi = np.array([x1 + t / 2 - gap, y_face, z1 + t / 2 - gap])
+            # Classic doors are always overlay: the hinge line on the slab's mid-plane then
+            # clears the carcass at every angle. Wide ones follow the fronts: a flush door's
+            # hinge-side corners sweep at most half its thickness into the carcass beside
+            # it, behind the front plane where no camera sees them.
+            flush = b.wide and not overlay
+            if flush:
+                dlo, dhi = flo.copy(), fhi.copy()
+            else:
+                dlo = np.array([x0 - t / 2 + gap, y_face - tf, z0 - t / 2 + gap])
+                dhi = np.array([x1 + t / 2 - gap, y_face, z1 + t / 2 - gap])
             if rng.random() < 0.5 and z1 - z0 > 0.3:
                 shelf_z = z0 + (z1 - z0) * rng.uniform(0.4, 0.6)
-                b.add_body(box_lohi((x0, y_face + 0.02, shelf_z), (x1, back_y, shelf_z + t)))
-            if (x1 - x0) > 0.45 and rng.random() < 0.6:
+                shelf_y = y_face + max(0.02, tf + 0.005) if flush else y_face + 0.02
+                b.add_body(box_lohi((x0, shelf_y, shelf_z), (x1, back_y, shelf_z + t)))
+            if b.wide:
+                _add_wide_doors(
+                    b, rng, i, dlo, dhi, gap, style, with_handle, column_of[i], n_cols,
+                    row_of[i], flush=flush, tall=H >= 1.0,
+                )  # fmt: skip
+            elif (x1 - x0) > 0.45 and rng.random() < 0.6:
                 mid = (dlo[0] + dhi[0]) / 2
                 col = column_of[i]
                 for side, lo_x, hi_x in (("left", dlo[0], mid - gap), ("right", mid + gap, dhi[0])):
@@ -424,21 +479,105 @@ def _frontal_storage(
     b.body_color = carcass_color
 
 
-def build_cabinet(rng: np.random.Generator, require: int | None = None) -> ObjectBuilder:
-    """A cabinet with doors, drawers and open cells (classes 1, 2, 4, 5)."""
-    b = ObjectBuilder("cabinet")
-    W = rng.uniform(0.35, 1.2)
-    H = rng.uniform(0.35, 1.2)
-    D = rng.uniform(0.3, 0.65)
+def _add_wide_doors(
+    b: ObjectBuilder,
+    rng: np.random.Generator,
+    i: int,
+    dlo: np.ndarray,
+    dhi: np.ndarray,
+    gap: float,
+    style: _Style,
+    with_handle: bool,
+    col: int,
+    n_cols: int,
+    row: tuple[int, int],
+    *,
+    flush: bool,
+    tall: bool,
+) -> None:
+    """The door(s) of one cell in the wide variety: a pair, or one door hinged on any side.
+
+    A wide, low cell mostly gets a flap (top-hinged) or a drop-down door (bottom-hinged),
+    a tall one a side-hinged door. A door stops at 90 deg where it would swing over a
+    neighbour (hinged on an inner divider, or a flap under another cell, any drop-down
+    door); a flush door stops short of 92 deg (its hinge-side edge runs into the carcass).
+    """
+    w, h = dhi[0] - dlo[0], dhi[2] - dlo[2]
+    ri, n_rows = row
+    flush_cap = rng.uniform(1.35, 1.6) if flush else None
+    if w > 0.45 and rng.random() < 0.45:
+        mid = (dlo[0] + dhi[0]) / 2
+        for side, lo_x, hi_x in (("left", dlo[0], mid - gap), ("right", mid + gap, dhi[0])):
+            inner = (side == "left" and col > 0) or (side == "right" and col < n_cols - 1)
+            limit = rng.uniform(1.3, np.pi / 2 - 0.05) if inner else flush_cap
+            add_door(
+                b,
+                rng,
+                f"door{i}_{side}",
+                np.array([lo_x, dlo[1], dlo[2]]),
+                np.array([hi_x, dhi[1], dhi[2]]),
+                side,
+                style,
+                with_handle=with_handle,
+                handle_height_frac=0.5 if not tall and rng.random() < 0.5 else None,
+                max_angle_rad=limit,
+            )
+        return
+    r = rng.random()
+    if w > 1.3 * h:
+        hinge = "top" if r < 0.4 else ("bottom" if r < 0.7 else "side")
+    else:
+        hinge = "top" if r < 0.1 else ("bottom" if r < 0.2 else "side")
+    limit: float | None
+    if hinge == "side":
+        if n_cols > 1 and col == 0:
+            hinge = "left" if rng.random() < 0.7 else "right"
+        elif n_cols > 1 and col == n_cols - 1:
+            hinge = "right" if rng.random() < 0.7 else "left"
+        else:
+            hinge = "left" if rng.random() < 0.5 else "right"
+        inner = (hinge == "left" and col > 0) or (hinge == "right" and col < n_cols - 1)
+        limit = rng.uniform(1.3, np.pi / 2 - 0.05) if inner else flush_cap
+    elif hinge == "top":
+        topmost = ri == n_rows - 1
+        limit = rng.uniform(1.3, 1.9) if topmost else rng.uniform(1.2, np.pi / 2 - 0.05)
+        if flush_cap is not None:
+            limit = min(limit, flush_cap)
+    else:
+        limit = rng.uniform(1.2, np.pi / 2 - 0.05)
+    add_door(
+        b, rng, f"door{i}", dlo, dhi, hinge, style, with_handle=with_handle, max_angle_rad=limit
+    )
+
+
+def build_cabinet(
+    rng: np.random.Generator, require: int | None = None, *, wide: bool = False
+) -> ObjectBuilder:
+    """A cabinet with doors, drawers and open cells (classes 1, 2, 4, 5).
+
+    Wide: 0.25-1.6 m wide and high, 0.2-0.7 m deep (classic 0.35-1.2 and 0.3-0.65), doors
+    hinged on any side, flush or overlay.
+    """
+    b = ObjectBuilder("cabinet", wide=wide)
+    if wide:
+        W, H, D = rng.uniform(0.25, 1.6), rng.uniform(0.25, 1.6), rng.uniform(0.2, 0.7)
+    else:
+        W = rng.uniform(0.35, 1.2)
+        H = rng.uniform(0.35, 1.2)
+        D = rng.uniform(0.3, 0.65)
     _frontal_storage(b, rng, W, D, H, allow_doors=True, require=require)
     return b
 
 
-def build_drawer_chest(rng: np.random.Generator, require: int | None = None) -> ObjectBuilder:
+def build_drawer_chest(
+    rng: np.random.Generator, require: int | None = None, *, wide: bool = False
+) -> ObjectBuilder:
     """A chest of drawers, from a small jewellery chest to a dresser (classes 1, 2, 5)."""
-    b = ObjectBuilder("drawer_chest")
+    b = ObjectBuilder("drawer_chest", wide=wide)
     if rng.random() < 0.3:
         W, H, D = rng.uniform(0.18, 0.4), rng.uniform(0.15, 0.4), rng.uniform(0.15, 0.35)
+    elif wide:
+        W, H, D = rng.uniform(0.4, 1.8), rng.uniform(0.3, 1.5), rng.uniform(0.25, 0.65)
     else:
         W, H, D = rng.uniform(0.4, 1.2), rng.uniform(0.4, 1.2), rng.uniform(0.3, 0.6)
     _frontal_storage(b, rng, W, D, H, allow_doors=False, require=require)
@@ -481,7 +620,7 @@ def add_lidded_box(
     )
     wants_handle = require in (1, 2) or rng.random() < handle_p
     if wants_handle:
-        style = _style(rng, require, lid_color)
+        style = _style(rng, require, lid_color, wide=b.wide)
         if lid_m >= 0.012 and rng.random() < 0.6:
             c = np.array([0.0, -D / 2 - over, H + lid_m / 2])
             add_front_handle(b, rng, lid, c, X, -Y, W * 0.6, style, name="lid")
@@ -499,9 +638,11 @@ def add_lidded_box(
     return lid
 
 
-def build_chest(rng: np.random.Generator, require: int | None = None) -> ObjectBuilder:
+def build_chest(
+    rng: np.random.Generator, require: int | None = None, *, wide: bool = False
+) -> ObjectBuilder:
     """A trunk-style chest with a hinged lid, lid handle and side handles (classes 1, 2, 7)."""
-    b = ObjectBuilder("chest")
+    b = ObjectBuilder("chest", wide=wide)
     W, D, H = rng.uniform(0.4, 1.0), rng.uniform(0.3, 0.6), rng.uniform(0.3, 0.6)
     add_lidded_box(
         b,
@@ -519,9 +660,11 @@ def build_chest(rng: np.random.Generator, require: int | None = None) -> ObjectB
     return b
 
 
-def build_storage_box(rng: np.random.Generator, require: int | None = None) -> ObjectBuilder:
+def build_storage_box(
+    rng: np.random.Generator, require: int | None = None, *, wide: bool = False
+) -> ObjectBuilder:
     """A small box with a hinged lid, sometimes a knob or handle (classes 1, 2, 7)."""
-    b = ObjectBuilder("box")
+    b = ObjectBuilder("box", wide=wide)
     W = rng.uniform(0.1, 0.5)
     D = W * rng.uniform(0.5, 1.0)
     H = max(0.05, W * rng.uniform(0.3, 0.9))

@@ -18,9 +18,11 @@ from yoeo_robot.synth.shapes import box_lohi, cylinder, revolve
 __all__ = ["build_laptop", "build_toilet"]
 
 
-def build_laptop(rng: np.random.Generator, require: int | None = None) -> ObjectBuilder:
+def build_laptop(
+    rng: np.random.Generator, require: int | None = None, *, wide: bool = False
+) -> ObjectBuilder:
     """A laptop: base with keyboard, screen lid hinged at the back (classes 3, 7)."""
-    b = ObjectBuilder("laptop")
+    b = ObjectBuilder("laptop", wide=wide)
     W = rng.uniform(0.28, 0.42)
     D = W * rng.uniform(0.65, 0.72)
     tb = rng.uniform(0.012, 0.022)
@@ -83,13 +85,15 @@ def _ellipse_slab(a: float, c: float, z0: float, thickness: float, hole: float =
     return mesh, outer
 
 
-def build_toilet(rng: np.random.Generator, require: int | None = None) -> ObjectBuilder:
+def build_toilet(
+    rng: np.random.Generator, require: int | None = None, *, wide: bool = False
+) -> ObjectBuilder:
     """A floor toilet: bowl, seat ring, tank, cover lid hinged at the back (classes 3, 7)."""
     from shapely import affinity
     from shapely.geometry import Point
     from shapely.geometry import box as shapely_box
 
-    b = ObjectBuilder("toilet")
+    b = ObjectBuilder("toilet", wide=wide)
     b.body_color = color(rng, "ceramic")
     r_top = rng.uniform(0.15, 0.19)
     k = rng.uniform(1.2, 1.4)
@@ -165,7 +169,7 @@ def build_toilet(rng: np.random.Generator, require: int | None = None) -> Object
         xs = [-0.6 * size, 0.6 * size] if dual else [0.0]
         button_color = color(rng, "metal")
         for i, x in enumerate(xs):
-            meshes, travel = button_meshes(rng, size if not dual else size * 0.9)
+            meshes, travel = button_meshes(rng, size if not dual else size * 0.9, wide=wide)
             add_fixture(
                 b,
                 3,

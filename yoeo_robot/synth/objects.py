@@ -3,6 +3,11 @@
 Object frame (every category): z up, resting on z = 0, the front facing -y, the footprint
 centred on the z axis at rest. Each category lists the part classes it can contain
 (:data:`CATEGORY_CLASSES`); one object holds a random subset of them.
+
+Two varieties (:data:`VARIETIES`): ``classic`` draws exactly the objects the shipped
+checkpoint was trained on (the simulated lab uses it too), ``wide`` broadens them: doors
+hinged on every side the furniture allows, flush and overlay, more handle, knob and button
+styles, broader sizes and aspect ratios, and the whole object scaled by 0.8-1.25.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ from yoeo_robot.synth.household import build_laptop, build_toilet
 __all__ = [
     "CATEGORIES",
     "CATEGORY_CLASSES",
+    "VARIETIES",
     "ArticulatedObject",
     "Joint",
     "Part",
@@ -40,7 +46,13 @@ __all__ = [
     "generate_object",
 ]
 
-_Builder = Callable[[np.random.Generator, "int | None"], ObjectBuilder]
+_Builder = Callable[..., ObjectBuilder]
+
+VARIETIES = ("classic", "wide")
+"""Object varieties of :func:`generate_object` (see the module docstring)."""
+
+WIDE_SCALE = (0.8, 1.25)
+"""Range of the whole-object scale factor of the wide variety."""
 
 _BUILDERS: dict[str, _Builder] = {
     "cabinet": build_cabinet,
@@ -92,14 +104,20 @@ def generate_object(
     rng: np.random.Generator,
     *,
     require_class: int | None = None,
+    variety: str = "classic",
 ) -> ArticulatedObject:
     """Build one random object of ``category`` (None: a random category) with joints at rest.
 
     ``require_class`` makes the object contain at least one part of that class (and, with
-    ``category`` None, picks among the categories that can hold it). Deterministic for a
-    given generator state. Raises :class:`InputError` for an unknown category or a class
-    the category cannot contain.
+    ``category`` None, picks among the categories that can hold it). ``variety`` is one of
+    :data:`VARIETIES`. Deterministic for a given generator state. Raises
+    :class:`InputError` for an unknown category or variety or a class the category cannot
+    contain.
     """
+    if variety not in VARIETIES:
+        raise InputError(
+            f"unknown variety {variety!r} (valid: {', '.join(VARIETIES)})", key="variety"
+        )
     if require_class is not None and int(require_class) not in CLASS_NAMES:
         raise InputError(f"unknown part class {require_class!r} (valid 1-9)", key="require_class")
     if category is None:
@@ -116,8 +134,12 @@ def generate_object(
             f"a {category} has no {CLASS_NAMES[int(require_class)]} parts (it can have: {valid})",
             key="require_class",
         )
-    builder = _BUILDERS[category](rng, None if require_class is None else int(require_class))
-    obj = builder.build()
+    require = None if require_class is None else int(require_class)
+    if variety == "wide":
+        builder = _BUILDERS[category](rng, require, wide=True)
+        obj = builder.build(scale=float(rng.uniform(*WIDE_SCALE)))
+    else:
+        obj = _BUILDERS[category](rng, require).build()
     if require_class is not None and int(require_class) not in obj.classes:
         raise RuntimeFailure(
             f"the {category} generator did not produce a {CLASS_NAMES[int(require_class)]} part"
