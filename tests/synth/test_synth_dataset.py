@@ -177,3 +177,82 @@ def test_closed_fraction_is_validated_and_recorded():
         SynthConfig(objects=1, views=1, closed=1.5)
     assert "closed" not in SynthConfig(objects=1, views=1).parameters()
     assert SynthConfig(objects=1, views=1, closed=0.75).parameters()["closed"] == 0.75
+
+
+CLASSIC = {"variety": "classic", "sensor": "classic", "occluder": 0.0}
+# sha256 of the label arrays of these 14 views, made before the wide variety, the stereo
+# sensor and the occluder existed: the classic settings must keep making the data the
+# shipped checkpoint was trained on.
+CLASSIC_SHA256 = "b5395ec67eca0cbbcaf9973ffe176dc6e0f086b4108d07ed4e9ab2e9b82e30f5"
+
+
+def _label_hash(files) -> str:
+    import hashlib
+
+    digest = hashlib.sha256()
+    for path in files:
+        s = read_scene(path)
+        for a in (s.points, s.semantic, s.instance, s.npcs, s.part_R, s.part_t, s.part_size):
+            digest.update(np.ascontiguousarray(a).tobytes())
+    return digest.hexdigest()
+
+
+def test_classic_settings_make_the_old_data(tmp_path):
+    config = _config(objects=14, views=1, **CLASSIC)
+    assert config.classic
+    result = generate_dataset(config, tmp_path)
+    assert _label_hash(result.files) == CLASSIC_SHA256
+    params = result.index["parameters"]
+    assert not {"variety", "sensor", "stereo", "occluder"} & set(params)
+    assert "variety" not in read_scene(result.files[0]).meta
+
+
+def test_breadth_is_the_default_and_recorded(tmp_path):
+    config = _config(objects=8, views=2)
+    assert (config.variety, config.sensor, config.occluder) == ("wide", "mix", 0.25)
+    result = generate_dataset(config, tmp_path)
+    assert _label_hash(result.files) != CLASSIC_SHA256
+    params = result.index["parameters"]
+    assert params["variety"] == "wide" and params["sensor"] == "mix"
+    assert params["stereo"]["model"] == "stereo" and params["occluder"] == 0.25
+    sensors = set()
+    for path in result.files:
+        meta = read_scene(path).meta
+        assert meta["variety"] == "wide"
+        sensors.add(meta["sensor"])
+        assert (meta["noise"].get("model") == "stereo") == (meta["sensor"] == "stereo")
+    assert sensors == {"stereo", "classic"}
+    # the breadth draws come from their own generator: the classic sensor and no occluder
+    # on the wide variety give the same objects, joint states and cameras
+    other = generate_dataset(
+        _config(objects=8, views=2, sensor="classic", occluder=0.0), tmp_path / "b"
+    )
+    for a, b in zip(result.files, other.files, strict=True):
+        sa, sb = read_scene(a), read_scene(b)
+        assert np.array_equal(sa.part_R, sb.part_R) and np.array_equal(
+            sa.joint_state, sb.joint_state
+        )
+
+
+def test_breadth_options_are_validated():
+    with pytest.raises(InputError, match="variety"):
+        SynthConfig(objects=1, views=1, variety="huge")
+    with pytest.raises(InputError, match="sensor"):
+        SynthConfig(objects=1, views=1, sensor="lidar")
+    with pytest.raises(InputError, match="occluder"):
+        SynthConfig(objects=1, views=1, occluder=2.0)
+
+
+def test_cli_breadth_options(tmp_path):
+    result = _cli("synth", "--out", str(tmp_path), "--no-noise", "--sensor", "stereo")
+    assert result.returncode == 2 and "--no-noise" in result.stderr
+    result = _cli("synth", "--out", str(tmp_path), "--variety", "huge")
+    assert result.returncode == 3 and "valid: classic, wide" in result.stderr
+    result = _cli(
+        "synth", "--out", str(tmp_path / "s"), "--objects", "1", "--views", "1", "--points",
+        "256", "--sensor", "stereo", "--occluder", "1", "--variety", "classic", "--json",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    params = json.loads(result.stdout)["index"]["parameters"]
+    assert (params["sensor"], params["occluder"]) == ("stereo", 1.0)
+    assert "variety" not in params

@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from yoeo_robot.errors import InputError
-from yoeo_robot.synth.noise import DepthNoise, apply_depth_noise
+from yoeo_robot.synth.noise import (
+    DepthNoise,
+    StereoNoise,
+    apply_depth_noise,
+    apply_stereo_noise,
+    ir_shadow,
+)
 
 OFF = DepthNoise.none()
 
@@ -71,3 +77,75 @@ def test_no_noise_is_exact_and_bad_parameters_are_refused():
         DepthNoise(sigma_base_m=-0.001)
     with pytest.raises(InputError, match="max_range_m"):
         DepthNoise(min_range_m=2.0, max_range_m=1.0)
+
+
+# ----- the active-stereo sensor ---------------------------------------------------------
+
+EXACT = StereoNoise.exact()
+
+
+def _stereo(**kw) -> StereoNoise:
+    return StereoNoise(**{**{k: v for k, v in EXACT.to_dict().items() if k != "model"}, **kw})
+
+
+def test_stereo_quantisation_error_grows_with_depth_squared():
+    noise = _stereo(disparity_step_px=0.25, shadow=False)
+    err = {}
+    for z0 in (0.5, 2.0):
+        z = np.linspace(z0 * 0.97, z0 * 1.03, 160, dtype=np.float32)[None].repeat(8, axis=0)
+        out = apply_stereo_noise(z, np.ones(z.shape), 600.0, noise, np.random.default_rng(0))
+        assert np.all(out.depth_m > 0)
+        err[z0] = float(np.abs(out.depth_m - z).max())
+        # half a disparity step: dz = z^2 * step / (2 f b)
+        assert err[z0] <= (z0 * 1.03) ** 2 * 0.25 / (2 * 600.0 * 0.05) * 1.01
+    assert err[2.0] / err[0.5] == pytest.approx(16.0, rel=0.15)
+
+
+def test_stereo_disparity_noise_is_quadratic_and_speckle_is_correlated():
+    white = _stereo(disparity_sigma_px=0.1, shadow=False)
+    std = {}
+    for z in (0.5, 1.5):
+        out = apply_stereo_noise(
+            _flat(z), np.ones((120, 160)), 600.0, white, np.random.default_rng(1)
+        )
+        std[z] = float(np.std(out.depth_m - z))
+    assert std[1.5] / std[0.5] == pytest.approx(9.0, rel=0.1)
+    speckle = _stereo(speckle_sigma_px=0.2, speckle_cell_px=6.0, shadow=False)
+    err = apply_stereo_noise(
+        _flat(1.0), np.ones((120, 160)), 600.0, speckle, np.random.default_rng(2)
+    )
+    e = err.depth_m - 1.0
+    neighbour = np.corrcoef(e[:, :-1].ravel(), e[:, 1:].ravel())[0, 1]
+    assert neighbour > 0.8 and float(np.std(e)) > 0.001
+
+
+def test_stereo_holes_along_depth_edges():
+    z = _flat(2.0)
+    z[:, :80] = 1.0  # near on the left: its right edge casts no IR shadow
+    noise = _stereo(edge_hole_prob=1.0, edge_hole_px=2, shadow=False)
+    out = apply_stereo_noise(z, np.ones(z.shape), 600.0, noise, np.random.default_rng(3)).depth_m
+    assert np.all(out[5:-5, 78:82] == 0), "the two pixels either side of the step"
+    assert np.all(out[5:-5, :77] > 0) and np.all(out[5:-5, 83:] > 0)
+    assert np.all(out[5:-5, 5:75] == pytest.approx(1.0))
+
+
+def test_ir_shadow_lies_left_of_a_near_object():
+    z = _flat(2.0)
+    z[:, 80:] = 1.0  # near on the right: the background left of it is hidden
+    width = 600.0 * 0.05 * (1 / 1.0 - 1 / 2.0)  # 15 px: the disparity difference
+    shadow = ir_shadow(z, 600.0, 0.05)
+    cols = np.flatnonzero(shadow.all(axis=0))
+    assert cols.min() == pytest.approx(80 - width, abs=1) and cols.max() == 79
+    assert not shadow[:, :64].any() and not shadow[:, 80:].any()
+    out = apply_stereo_noise(z, np.ones(z.shape), 600.0, _stereo(), np.random.default_rng(4))
+    assert np.array_equal(out.depth_m == 0, shadow)
+    assert not ir_shadow(z[:, ::-1].copy(), 600.0, 0.05).any(), "no shadow right of it"
+
+
+def test_stereo_parameters_are_checked_and_recorded():
+    with pytest.raises(InputError, match=r"StereoNoise\.baseline_m"):
+        StereoNoise(baseline_m=0.0)
+    with pytest.raises(InputError, match=r"StereoNoise\.disparity_sigma_px"):
+        StereoNoise(disparity_sigma_px=-1.0)
+    assert StereoNoise().to_dict()["model"] == "stereo"
+    assert "model" not in DepthNoise().to_dict()

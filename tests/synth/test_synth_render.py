@@ -218,3 +218,66 @@ def test_sampling_counts_and_spread(method):
     else:
         assert dense_share < 0.2
     assert np.array_equal(sample_indices(points[:100], 2000, method, rng), np.arange(100))
+
+
+def _occluded_pair(seed: int):
+    """One view of a wide cabinet rendered without and with an occluder (exact depth)."""
+    obj = generate_object("cabinet", np.random.default_rng([31, seed]), variety="wide")
+    obj.sample_joint_states(np.random.default_rng(seed))
+    T = _front_camera(obj, azimuth_deg=10.0, elevation_deg=25.0)
+    frames = [
+        render_rgbd(
+            obj, T, SMALL, np.random.default_rng(7), noise=DepthNoise.none(), occluder=occluder
+        )
+        for occluder in (False, True)
+    ]
+    return obj, T, frames
+
+
+def test_occluder_hides_the_object_and_is_background():
+    hidden_total = 0
+    for seed in range(3):
+        obj, T, (plain, occluded) = _occluded_pair(seed)
+        assert occluded.meta["occluder"] > 0
+        nearer = (occluded.depth_clean_m > 0) & (
+            (plain.depth_clean_m == 0) | (occluded.depth_clean_m < plain.depth_clean_m - 0.005)
+        )
+        assert nearer.sum() > 50, "the occluder is seen"
+        assert np.all(occluded.semantic[nearer] == 0)
+        assert np.all(occluded.instance[nearer] == -1)
+        assert not occluded.object_mask[nearer].any()
+        hidden_total += int((plain.object_mask & nearer).sum())
+        scene = render_view(
+            obj, T, SMALL, np.random.default_rng(7), noise=DepthNoise.none(), occluder=True,
+            n_points=100_000, crop_margin_m=None,
+        )  # fmt: skip
+        assert scene.num_points == int((occluded.depth_m > 0).sum())
+        u = np.round(scene.points[:, 0] / scene.points[:, 2] * SMALL.fx + SMALL.cx).astype(int)
+        v = np.round(scene.points[:, 1] / scene.points[:, 2] * SMALL.fy + SMALL.cy).astype(int)
+        on_occluder = nearer[v, u]
+        assert on_occluder.any()
+        assert np.all(scene.semantic[on_occluder] == 0) and np.all(
+            scene.instance[on_occluder] == -1
+        )
+        assert not scene.object_mask[on_occluder].any()
+    assert hidden_total > 100, "the occluders hide some of the objects"
+
+
+def test_occluder_stays_out_of_the_object_and_off_the_camera():
+    from yoeo_robot.synth.render import occluder_meshes
+
+    bounds = np.array([[-0.3, -0.2, 0.0], [0.3, 0.2, 0.8]])
+    eye = np.array([0.2, -1.4, 0.9])
+    made = 0
+    for seed in range(20):
+        meshes = occluder_meshes(np.random.default_rng(seed), eye, bounds)
+        if not meshes:
+            continue
+        made += 1
+        v = np.vstack([m.vertices for m in meshes])
+        inside = np.all((v > bounds[0] + 1e-6) & (v < bounds[1] - 1e-6), axis=1)
+        assert not inside.any()
+        assert np.linalg.norm(v - eye, axis=1).min() > 0.2
+        # toward the camera: the chain's end nearest the object lies in front of its face
+        assert v[:, 1].min() < bounds[0, 1]
+    assert made >= 15

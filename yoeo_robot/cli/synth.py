@@ -34,7 +34,7 @@ def _parse_classes(text: str | None) -> tuple[int, ...] | None:
 # --merge only joins the shard indexes already in --out
 _DATASET_OPTIONS = (
     "objects", "views", "seed", "classes", "points", "workers", "shard", "sampling",
-    "distractors", "closed", "no_noise", "preview",
+    "distractors", "closed", "no_noise", "preview", "variety", "sensor", "occluder",
 )  # fmt: skip
 
 
@@ -48,6 +48,9 @@ def _check_conflicts(ctx: typer.Context) -> None:
     if ctx.params["merge"]:
         for option in given(ctx, *_DATASET_OPTIONS):
             raise conflict("--merge", option, "--merge only joins the shard indexes in --out")
+    if ctx.params["no_noise"]:
+        for option in given(ctx, "sensor"):
+            raise conflict("--no-noise", option, "--no-noise gives exact depth, no sensor at all")
 
 
 def synth(
@@ -90,6 +93,34 @@ def synth(
     no_noise: Annotated[
         bool, typer.Option("--no-noise", help="Exact depth (no sensor noise).")
     ] = False,
+    variety: Annotated[
+        str,
+        typer.Option(
+            "--variety",
+            help="Objects and views: wide (doors hinged on every side, flush and overlay, more "
+            "handle, knob and button styles and sizes, objects scaled 0.8-1.25, wider camera "
+            "poses, some views without a table) or classic (what the shipped model was "
+            "trained on).",
+        ),
+    ] = "wide",
+    sensor: Annotated[
+        str,
+        typer.Option(
+            "--sensor",
+            help="Depth sensor: mix (each view stereo or classic at even odds), stereo "
+            "(RealSense-class active stereo: edge holes, IR shadow, speckle, disparity "
+            "quantisation) or classic (the shipped model's training sensor).",
+        ),
+    ] = "mix",
+    occluder: Annotated[
+        float,
+        typer.Option(
+            "--occluder",
+            min=0.0,
+            max=1.0,
+            help="Probability of an arm-like occluder (background) in front of the object.",
+        ),
+    ] = 0.25,
     preview: Annotated[
         Path | None,
         typer.Option("--preview", help="PNG of the first view (and <name>_grid.png of a few)."),
@@ -144,6 +175,9 @@ def synth(
         noise=DepthNoise.none() if no_noise else DepthNoise(),
         distractors=distractors,
         closed=closed,
+        variety=variety,
+        sensor="classic" if no_noise else sensor,
+        occluder=occluder,
     )
     from yoeo_robot.synth.dataset import plan_objects
 

@@ -9,6 +9,13 @@ parameters only: not on the worker count, the shard or the order of work. Files 
 written byte-reproducibly (:func:`yoeo_robot.scene.write_scene`) and the index holds no times.
 Splits are disjoint by object: a hash of (seed, i) sends 80% of the objects to ``train``,
 10% to ``val`` and 10% to ``test``.
+
+Breadth (:class:`SynthConfig`): the ``wide`` object variety with wider camera poses and
+one view in eight without a table (seen from below as well), the ``mix`` of the two sensor
+models, and an arm-like occluder in a quarter of the views are the defaults. The draws
+they add come from a third generator per view, ``default_rng([seed, i, j + 1, 1])``, so
+``variety="classic", sensor="classic", occluder=0`` makes exactly the data the shipped
+checkpoint was trained on (the same files as before these options existed).
 """
 
 from __future__ import annotations
@@ -29,8 +36,14 @@ from yoeo_robot.camera import CameraIntrinsics
 from yoeo_robot.errors import InputError
 from yoeo_robot.parts import CLASS_NAMES
 from yoeo_robot.scene import FORMAT_VERSION, write_scene
-from yoeo_robot.synth.noise import DepthNoise
-from yoeo_robot.synth.objects import CATEGORIES, CATEGORY_CLASSES, categories_with, generate_object
+from yoeo_robot.synth.noise import SENSORS, DepthNoise, StereoNoise
+from yoeo_robot.synth.objects import (
+    CATEGORIES,
+    CATEGORY_CLASSES,
+    VARIETIES,
+    categories_with,
+    generate_object,
+)
 from yoeo_robot.synth.render import GENERATOR, render_view, sample_camera_pose
 from yoeo_robot.synth.sampling import SAMPLING_METHODS
 
@@ -53,6 +66,19 @@ __all__ = [
 
 SPLITS = ("train", "val", "test")
 
+WIDE_CAMERA: dict[str, Any] = {
+    "distance_m": (0.4, 2.0),
+    "azimuth_deg": (-85.0, 85.0),
+    "elevation_deg": (0.0, 70.0),
+    "roll_deg": 8.0,
+    "far_fit": 3.0,
+}
+"""Camera pose ranges of the wide variety (classic: 0.5-1.5 m, +-75 deg, 10-60 deg, 3 deg;
+no farther than 3 times the distance at which the object fills the view)."""
+NO_TABLE_ELEVATION_DEG = (-25.0, 70.0)
+"""Elevation range of a wide view without a table (a wall cabinet is seen from below too)."""
+NO_TABLE_PROBABILITY = 0.125
+
 
 @dataclass(frozen=True)
 class SynthConfig:
@@ -62,6 +88,11 @@ class SynthConfig:
     ``classes`` restricts the objects to categories that contain at least one of them.
     ``closed`` is the probability that a door, drawer, lid or button is closed in a view
     (None: each part's own, mostly 0.35); a robot usually meets its drawers closed.
+    ``variety`` is the object variety (:data:`~yoeo_robot.synth.objects.VARIETIES`; the
+    wide one also widens the camera poses and leaves the table out of one view in eight);
+    ``sensor`` the depth sensor (:data:`~yoeo_robot.synth.noise.SENSORS`): ``classic``
+    uses ``noise``, ``stereo`` uses ``stereo``, ``mix`` either at even odds per view;
+    ``occluder`` the probability of an arm-like occluder in front of the object per view.
     """
 
     objects: int
@@ -77,6 +108,15 @@ class SynthConfig:
     distractors: int = 2
     crop_margin_m: float | None = 0.05
     closed: float | None = None
+    variety: str = "wide"
+    sensor: str = "mix"
+    stereo: StereoNoise = field(default_factory=StereoNoise)
+    occluder: float = 0.25
+
+    @property
+    def classic(self) -> bool:
+        """True when these settings make the data the shipped checkpoint was trained on."""
+        return self.variety == "classic" and self.sensor == "classic" and self.occluder == 0
 
     def __post_init__(self) -> None:
         if self.objects < 1:
@@ -101,32 +141,58 @@ class SynthConfig:
             raise InputError(f"must be >= 0, got {self.distractors}", key="distractors")
         if self.closed is not None and not 0.0 <= self.closed <= 1.0:
             raise InputError(f"must be in [0, 1], got {self.closed}", key="closed")
+        if self.variety not in VARIETIES:
+            raise InputError(
+                f"unknown variety {self.variety!r} (valid: {', '.join(VARIETIES)})", key="variety"
+            )
+        if self.sensor not in SENSORS:
+            raise InputError(
+                f"unknown sensor {self.sensor!r} (valid: {', '.join(SENSORS)})", key="sensor"
+            )
+        if not 0.0 <= self.occluder <= 1.0:
+            raise InputError(f"must be in [0, 1], got {self.occluder}", key="occluder")
 
     def parameters(self) -> dict[str, Any]:
         """The JSON record of this configuration written into the index."""
-        return {
-            "objects": self.objects,
-            "views": self.views,
-            "seed": self.seed,
-            "classes": None
-            if self.classes is None
-            else [CLASS_NAMES[c] for c in sorted(self.classes)],
-            "points": self.n_points,
-            "sampling": self.sampling,
-            "shard": None if self.shard[1] == 1 else f"{self.shard[0]}/{self.shard[1]}",
-            "intrinsics": {
-                "width": self.intrinsics.width,
-                "height": self.intrinsics.height,
-                "fx": self.intrinsics.fx,
-                "fy": self.intrinsics.fy,
-                "cx": self.intrinsics.cx,
-                "cy": self.intrinsics.cy,
-            },
-            "noise": self.noise.to_dict(),
-            "table": self.table,
-            "distractors": self.distractors,
-            "crop_margin_m": self.crop_margin_m,
-        } | ({} if self.closed is None else {"closed": self.closed})
+        return (
+            {
+                "objects": self.objects,
+                "views": self.views,
+                "seed": self.seed,
+                "classes": None
+                if self.classes is None
+                else [CLASS_NAMES[c] for c in sorted(self.classes)],
+                "points": self.n_points,
+                "sampling": self.sampling,
+                "shard": None if self.shard[1] == 1 else f"{self.shard[0]}/{self.shard[1]}",
+                "intrinsics": {
+                    "width": self.intrinsics.width,
+                    "height": self.intrinsics.height,
+                    "fx": self.intrinsics.fx,
+                    "fy": self.intrinsics.fy,
+                    "cx": self.intrinsics.cx,
+                    "cy": self.intrinsics.cy,
+                },
+                "noise": self.noise.to_dict(),
+                "table": self.table,
+                "distractors": self.distractors,
+                "crop_margin_m": self.crop_margin_m,
+            }
+            | ({} if self.closed is None else {"closed": self.closed})
+            | self._breadth()
+        )
+
+    def _breadth(self) -> dict[str, Any]:
+        # left out at the classic values, so a classic index reads as it always did
+        out: dict[str, Any] = {}
+        if self.variety != "classic":
+            out["variety"] = self.variety
+        if self.sensor != "classic":
+            out["sensor"] = self.sensor
+            out["stereo"] = self.stereo.to_dict()
+        if self.occluder:
+            out["occluder"] = self.occluder
+        return out
 
 
 def parse_shard(text: str | None) -> tuple[int, int]:
@@ -200,7 +266,7 @@ class _ObjectResult:
 
 def _make_object(config: SynthConfig, out_dir: Path, index: int, threads: int) -> _ObjectResult:
     category, require, rng = object_category(config.seed, index, config.classes)
-    obj = generate_object(category, rng, require_class=require)
+    obj = generate_object(category, rng, require_class=require, variety=config.variety)
     split = object_split(config.seed, index)
     stats = empty_split()
     stats["objects"] = 1
@@ -208,17 +274,35 @@ def _make_object(config: SynthConfig, out_dir: Path, index: int, threads: int) -
     files = []
     for view in range(config.views):
         view_rng = np.random.default_rng([config.seed, index, view + 1])
+        breadth_rng = np.random.default_rng([config.seed, index, view + 1, 1])
+        wide = config.variety == "wide"
+        table = config.table and not (wide and breadth_rng.random() < NO_TABLE_PROBABILITY)
+        stereo = config.sensor == "stereo" or (
+            config.sensor == "mix" and breadth_rng.random() < 0.5
+        )
+        occluder = config.occluder > 0 and breadth_rng.random() < config.occluder
+        camera: dict[str, Any] = dict(WIDE_CAMERA) if wide else {}
+        if wide and not table:
+            camera["elevation_deg"] = NO_TABLE_ELEVATION_DEG
         obj.sample_joint_states(view_rng, config.closed)
-        world_T_camera = sample_camera_pose(obj, view_rng, intrinsics=config.intrinsics)
+        world_T_camera = sample_camera_pose(obj, view_rng, intrinsics=config.intrinsics, **camera)
         description = obj.describe()
+        extra_meta: dict[str, Any] = {}
+        if not config.classic:
+            extra_meta = {
+                "variety": config.variety,
+                "sensor": "stereo" if stereo else "classic",
+                "table": table,
+            }
         scene = render_view(
             obj,
             world_T_camera,
             config.intrinsics,
             view_rng,
-            noise=config.noise,
-            table=config.table,
-            distractors=config.distractors,
+            noise=config.stereo if stereo else config.noise,
+            table=table,
+            distractors=config.distractors if table else 0,
+            occluder=occluder,
             n_points=config.n_points,
             sampling=config.sampling,
             crop_margin_m=config.crop_margin_m,
@@ -236,6 +320,7 @@ def _make_object(config: SynthConfig, out_dir: Path, index: int, threads: int) -
                 ],
                 "params": description["params"],
                 "version": __version__,
+                **extra_meta,
             },
         )
         rel = f"{split}/{category}_{index:05d}_{view:02d}.npz"

@@ -10,10 +10,15 @@ its NPCS coordinate is exact; noise (:mod:`yoeo_robot.synth.noise`) only moves t
 observed point. Flying pixels (mixed depth at edges) float between two surfaces, so they
 are dropped from the object and its parts: they stay in the cloud as background
 (semantic 0, instance -1, object_mask False), as the clutter a real sensor gives.
+
+An occluder (:func:`occluder_meshes`, ``render_rgbd(occluder=True)``) is a chain of
+cylinders like a robot arm reaching toward the object, between the camera and the object:
+it hides some of the object and its own points are background.
 """
 
 from __future__ import annotations
 
+import itertools
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -28,7 +33,7 @@ from yoeo_robot.geometry import invert, make_T, transform_points
 from yoeo_robot.parts import JointType
 from yoeo_robot.scene import FORMAT_VERSION, Scene
 from yoeo_robot.synth.articulated import ArticulatedObject
-from yoeo_robot.synth.noise import DepthNoise, apply_depth_noise
+from yoeo_robot.synth.noise import DepthNoise, StereoNoise, apply_depth_noise, apply_stereo_noise
 from yoeo_robot.synth.sampling import sample_indices
 from yoeo_robot.synth.shapes import box_lohi, cylinder, sphere
 
@@ -38,6 +43,7 @@ __all__ = [
     "RGBDFrame",
     "frame_to_scene",
     "look_at",
+    "occluder_meshes",
     "part_arrays",
     "render_rgbd",
     "render_view",
@@ -125,13 +131,17 @@ def sample_camera_pose(
     distance_m: tuple[float, float] = (0.5, 1.5),
     azimuth_deg: tuple[float, float] = (-75.0, 75.0),
     elevation_deg: tuple[float, float] = (10.0, 60.0),
+    roll_deg: float = 3.0,
+    far_fit: float | None = None,
 ) -> np.ndarray:
     """A ``world_T_camera`` on the object's front hemisphere, looking at it.
 
     Azimuth 0 is straight in front (the object's -y side), elevation above the horizon.
     The distance is drawn from ``distance_m`` [m], stretched for objects too large to fit
     the field of view from there (up to 3 m). The aim point is the object's box centre
-    plus a jitter of 10% of its size, with up to 3 deg of camera roll.
+    plus a jitter of 10% of its size, with up to ``roll_deg`` of camera roll. ``far_fit``
+    caps the distance at that many times the one at which the object fills the view, so a
+    small object is not drawn from so far that it covers a few dozen pixels.
     """
     world_T_object = np.eye(4) if world_T_object is None else np.asarray(world_T_object, float)
     intrinsics = intrinsics or CameraIntrinsics()
@@ -141,13 +151,15 @@ def sample_camera_pose(
     fit = radius / np.tan(intrinsics.half_fov_rad) * 1.05
     d_lo = float(np.clip(max(distance_m[0], 0.6 * fit), distance_m[0], 3.0))
     d_hi = float(np.clip(max(distance_m[1], 1.0 * fit), d_lo, 3.0))
+    if far_fit is not None:
+        d_hi = max(d_lo, min(d_hi, far_fit * fit))
     d = rng.uniform(d_lo, d_hi)
     az = np.radians(rng.uniform(*azimuth_deg))
     el = np.radians(rng.uniform(*elevation_deg))
     direction = np.array([np.sin(az) * np.cos(el), -np.cos(az) * np.cos(el), np.sin(el)])
     target = centre + rng.uniform(-0.1, 0.1, size=3) * (bounds[1] - bounds[0])
     eye = target + d * direction
-    roll = np.radians(rng.uniform(-3.0, 3.0))
+    roll = np.radians(rng.uniform(-roll_deg, roll_deg))
     object_T_camera = look_at(eye, target, roll_rad=roll)
     return world_T_object @ object_T_camera
 
@@ -191,6 +203,7 @@ class _Geometry:
     faces: np.ndarray
     part: int
     color: tuple[int, int, int]
+    occluder: bool = False
 
 
 def _random_distractors(
@@ -225,12 +238,65 @@ def _random_distractors(
     return out
 
 
+def _segment_points(a: np.ndarray, b: np.ndarray, n: int = 12) -> np.ndarray:
+    return a + np.linspace(0.0, 1.0, n)[:, None] * (b - a)
+
+
+def occluder_meshes(
+    rng: np.random.Generator, eye: np.ndarray, bounds: np.ndarray, attempts: int = 8
+) -> list[trimesh.Trimesh]:
+    """An arm-like chain of cylinders between a camera at ``eye`` and an object's ``bounds``
+    (2,3) (world frame, m), its end 2-12 cm in front of the object's box; [] when none fits.
+
+    The chain starts at a point of the box pushed out toward the camera, then runs two or
+    three links (4-6 cm thick, 12-35 cm long) away from the object, sideways and toward the
+    camera, like a forearm and upper arm reaching in. It never enters the object's box
+    (grown by its radius) and stays 25 cm from the camera.
+    """
+    lo, hi = np.asarray(bounds[0], float), np.asarray(bounds[1], float)
+    eye = np.asarray(eye, dtype=float)
+    for _ in range(attempts):
+        start = lo + rng.uniform(0.15, 0.85, size=3) * (hi - lo)
+        view = eye - start
+        dist = float(np.linalg.norm(view))
+        if dist < 0.4:
+            return []
+        view /= dist
+        # leave the box along the view ray (slab method), then stand off 2-12 cm
+        with np.errstate(divide="ignore"):
+            t_exit = np.min(np.where(view > 0, (hi - start) / view, (lo - start) / view))
+        wrist = start + (float(t_exit) + rng.uniform(0.02, 0.12)) * view
+        side = np.cross(view, rng.normal(size=3))
+        side /= np.linalg.norm(side)
+        radii = sorted(rng.uniform(0.02, 0.03, size=int(rng.integers(2, 4))))
+        joints = [wrist]
+        direction = side
+        for _link in radii:
+            direction = direction + rng.uniform(0.2, 0.8) * view + 0.3 * rng.normal(size=3)
+            direction /= np.linalg.norm(direction)
+            joints.append(joints[-1] + rng.uniform(0.12, 0.35) * direction)
+        grown_lo, grown_hi = lo - radii[-1] - 0.01, hi + radii[-1] + 0.01
+        links = list(itertools.pairwise(joints))
+        samples = np.vstack([_segment_points(a, b) for a, b in links])
+        inside = np.all((samples > grown_lo) & (samples < grown_hi), axis=1)
+        if inside.any() or np.min(np.linalg.norm(samples - eye, axis=1)) < 0.25:
+            continue
+        meshes = []
+        for radius, (a, b) in zip(radii, links, strict=True):
+            length = float(np.linalg.norm(b - a))
+            meshes.append(cylinder(radius, length, (a + b) / 2, axis=b - a, sections=16))
+            meshes.append(sphere(radius * 1.1, a))
+        return meshes
+    return []
+
+
 def _scene_geometries(
     obj: ArticulatedObject,
     world_T_object: np.ndarray,
     rng: np.random.Generator,
     table: bool,
     distractors: int | Sequence[trimesh.Trimesh],
+    occluder_eye: np.ndarray | None = None,
 ) -> tuple[list[_Geometry], np.ndarray]:
     geoms = [
         _Geometry(
@@ -267,6 +333,12 @@ def _scene_geometries(
         extra = _random_distractors(rng, distractors, bounds[:, :2], table_z)
     else:
         extra = [(m, (128, 128, 128)) for m in distractors]
+    if occluder_eye is not None:
+        rgb = tuple(int(v) for v in rng.integers(40, 200, size=3))
+        for mesh in occluder_meshes(rng, occluder_eye, bounds):
+            geoms.append(
+                _Geometry(np.asarray(mesh.vertices), np.asarray(mesh.faces), _BACKGROUND, rgb, True)
+            )
     for mesh, rgb in extra:
         geoms.append(_Geometry(np.asarray(mesh.vertices), np.asarray(mesh.faces), _BACKGROUND, rgb))
     return geoms, bounds
@@ -278,19 +350,22 @@ def render_rgbd(
     intrinsics: CameraIntrinsics | None = None,
     rng: np.random.Generator | None = None,
     *,
-    noise: DepthNoise | None = None,
+    noise: DepthNoise | StereoNoise | None = None,
     world_T_object: np.ndarray | None = None,
     table: bool = True,
     distractors: int | Sequence[trimesh.Trimesh] = 2,
     threads: int = 0,
+    occluder: bool = False,
 ) -> RGBDFrame:
     """Ray-cast one view of ``obj`` (at its current joint values) placed at ``world_T_object``.
 
     ``table`` adds a large box whose top is at the object's base height; ``distractors``
     is a count of random shapes set on the table beside the object, or a list of meshes
-    (world frame). Both are background. ``noise`` defaults to :class:`DepthNoise` ();
-    pass ``DepthNoise.none()`` for exact depth. ``threads`` caps Open3D's ray-casting
-    threads (0 = all cores).
+    (world frame); ``occluder`` puts an arm-like chain between the camera and the object
+    (:func:`occluder_meshes`; none when none fits). All of them are background. ``noise``
+    defaults to :class:`DepthNoise` (); pass ``DepthNoise.none()`` for exact depth, or a
+    :class:`StereoNoise` for the active-stereo sensor. ``threads`` caps Open3D's
+    ray-casting threads (0 = all cores).
     """
     import open3d as o3d
 
@@ -299,7 +374,9 @@ def render_rgbd(
     noise = noise if noise is not None else DepthNoise()
     world_T_object = np.eye(4) if world_T_object is None else np.asarray(world_T_object, float)
     world_T_camera = np.asarray(world_T_camera, dtype=float)
-    geoms, bounds = _scene_geometries(obj, world_T_object, rng, table, distractors)
+    eye = world_T_camera[:3, 3] if occluder else None
+    geoms, bounds = _scene_geometries(obj, world_T_object, rng, table, distractors, eye)
+    n_occluder = sum(1 for g in geoms if g.occluder)
 
     scene = o3d.t.geometry.RaycastingScene()
     id_to_geom: dict[int, int] = {}
@@ -361,9 +438,8 @@ def render_rgbd(
     dot = np.einsum("ij,ij->i", normals_cam, dirs_cam)
     incidence = np.abs(dot) / np.sqrt(np.einsum("ij,ij->i", dirs_cam, dirs_cam))
     incidence = np.where(hit, incidence, 1.0)
-    noisy = apply_depth_noise(
-        depth_clean.reshape(H, W), incidence.reshape(H, W), intrinsics.fx, noise, rng
-    )
+    apply = apply_stereo_noise if isinstance(noise, StereoNoise) else apply_depth_noise
+    noisy = apply(depth_clean.reshape(H, W), incidence.reshape(H, W), intrinsics.fx, noise, rng)
 
     albedo = np.array([g.color for g in geoms], dtype=np.float64)
     shade = 0.3 + 0.7 * incidence
@@ -387,7 +463,8 @@ def render_rgbd(
         world_T_object=world_T_object,
         parts=part_arrays(obj, camera_T_object),
         object_bounds_world=bounds,
-        meta={"category": obj.category, "noise": noise.to_dict()},
+        meta={"category": obj.category, "noise": noise.to_dict()}
+        | ({"occluder": n_occluder} if occluder else {}),
     )
 
 
@@ -484,10 +561,11 @@ def render_view(
     intrinsics: CameraIntrinsics | None = None,
     rng: np.random.Generator | None = None,
     *,
-    noise: DepthNoise | None = None,
+    noise: DepthNoise | StereoNoise | None = None,
     world_T_object: np.ndarray | None = None,
     table: bool = True,
     distractors: int | Sequence[trimesh.Trimesh] = 2,
+    occluder: bool = False,
     n_points: int = 16384,
     sampling: str = "fps",
     crop_margin_m: float | None = 0.05,
@@ -509,6 +587,7 @@ def render_view(
         table=table,
         distractors=distractors,
         threads=threads,
+        occluder=occluder,
     )
     return frame_to_scene(
         frame, rng, n_points=n_points, sampling=sampling, crop_margin_m=crop_margin_m, meta=meta
