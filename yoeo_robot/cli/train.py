@@ -58,6 +58,32 @@ def train(
             "class in the semantic loss, e.g. slider_button=4 (names left out keep 1)."
         ),
     ] = "",
+    amp: Annotated[
+        str,
+        typer.Option(
+            "--amp",
+            help="Mixed precision on a GPU: off, bf16 (autocast) or fp16 (autocast and a "
+            "gradient scaler). Refused on the CPU.",
+        ),
+    ] = "off",
+    max_minutes: Annotated[
+        float | None,
+        typer.Option(
+            "--max-minutes",
+            help="Wall budget [min]: the epoch in progress stops in time to be validated and "
+            "saved (best and last checkpoints), then training ends; the learning-rate decay "
+            "follows the budget. Give --epochs large enough not to end first.",
+        ),
+    ] = None,
+    min_part_points: Annotated[
+        int,
+        typer.Option(
+            "--min-part-points",
+            min=0,
+            help="Keep at least this many points of every part in each training sample "
+            "(small parts denser than at inference; 0 = off).",
+        ),
+    ] = 0,
     json_out: JsonOpt = False,
 ) -> None:
     """Train the network (also under torchrun: DDP over gloo on CPU, nccl on GPU)."""
@@ -65,6 +91,7 @@ def train(
         raise conflict(
             "--resume", "--init", "--resume continues a run, --init starts one from weights"
         )
+    from yoeo_robot.perception.dataset import AugmentConfig
     from yoeo_robot.perception.model import ModelConfig
     from yoeo_robot.training.loop import TrainConfig, parse_heads, parse_loss_weights
     from yoeo_robot.training.loop import train as run_training
@@ -85,6 +112,9 @@ def train(
         max_steps_per_epoch=max_steps,
         model=ModelConfig(use_colors=colors),
         loss=parse_loss_weights(weights),
+        amp=amp,
+        max_minutes=max_minutes,
+        augment=AugmentConfig(min_part_points=min_part_points),
     )
     result = run_training(config, show_progress=not json_out)
     import os
@@ -98,6 +128,7 @@ def train(
         "epochs_run": result.epochs_run,
         "parameters": result.parameters,
         "seconds": round(result.seconds, 1),
+        "stopped_by_budget": bool(result.history and result.history[-1].get("stopped_by_budget")),
         "best_metrics": result.best_metrics,
     }
     if json_out:

@@ -62,6 +62,11 @@ class AugmentConfig:
     crop_probability: float = 0.3
     crop_keep_min: float = 0.7
     """A crop keeps at least this share of the object's points."""
+    min_part_points: int = 0
+    """Each part seen in the scene keeps at least this many of its points in the sample
+    (all of them when it has fewer), the rest drawn as before: emphasis for small parts
+    (a button is 5-7 of 2048 points drawn uniformly). 0 turns it off. It makes small parts
+    denser in training than in uniform inference subsets."""
 
 
 @dataclass(frozen=True)
@@ -80,6 +85,29 @@ def _choose(rng: np.random.Generator, index: np.ndarray, count: int) -> np.ndarr
     if count <= 0 or len(index) == 0:
         return index[:0]
     return rng.choice(index, count, replace=len(index) < count)
+
+
+def _choose_with_parts(
+    rng: np.random.Generator,
+    index: np.ndarray,
+    instance: np.ndarray,
+    count: int,
+    augment: AugmentConfig,
+) -> np.ndarray:
+    """``count`` of ``index`` with at least ``augment.min_part_points`` of every part's."""
+    if count <= 0 or len(index) == 0:
+        return index[:0]
+    must = []
+    for k in np.unique(instance[instance >= 0]):
+        own = index[instance == k]
+        must.append(rng.choice(own, min(len(own), augment.min_part_points), replace=False))
+    kept = np.concatenate(must) if must else index[:0]
+    if len(kept) >= count:
+        return rng.choice(kept, count, replace=False)
+    rest = np.setdiff1d(index, kept)
+    if len(rest) == 0:
+        return np.concatenate([kept, rng.choice(kept, count - len(kept))])
+    return np.concatenate([kept, _choose(rng, rest, count - len(kept))])
 
 
 def sample_scene(
@@ -112,7 +140,11 @@ def sample_scene(
             keep_share = 1.0 - rng.uniform(0.0, augment.dropout_max)
             obj = obj[rng.random(len(obj)) < keep_share] if len(obj) > 64 else obj
     n_bg = round(background_fraction * num_points) if len(bg) else 0
-    chosen = np.concatenate([_choose(rng, obj, num_points - n_bg), _choose(rng, bg, n_bg)])
+    if augment.enabled and augment.min_part_points > 0:
+        picked = _choose_with_parts(rng, obj, scene.instance[obj], num_points - n_bg, augment)
+    else:
+        picked = _choose(rng, obj, num_points - n_bg)
+    chosen = np.concatenate([picked, _choose(rng, bg, n_bg)])
     chosen = rng.permutation(chosen)
 
     pts = points[chosen]

@@ -12,6 +12,12 @@ Files written next to ``out`` (say ``model.pt``):
 
 Head selection (the ablation of joint versus individual training): ``heads`` names the
 heads whose losses train the network; the other heads are frozen and not evaluated.
+
+Mixed precision (``amp``, off by default, CUDA only): ``bf16`` autocasts the network to
+bfloat16, ``fp16`` to float16 with a gradient scaler. A wall budget (``max_minutes``)
+ends the epoch in progress early enough to validate it and save the checkpoints, then
+stops; with a budget the cosine schedule follows the elapsed share of the budget where
+that runs ahead of the share of steps, so the learning rate has decayed when time is up.
 """
 
 from __future__ import annotations
@@ -33,6 +39,7 @@ from yoeo_robot.perception.losses import LossWeights
 from yoeo_robot.perception.model import HEADS, ModelConfig
 
 __all__ = [
+    "AMP_MODES",
     "HEAD_CHOICES",
     "TrainConfig",
     "TrainResult",
@@ -53,6 +60,10 @@ HEAD_CHOICES: dict[str, tuple[str, ...]] = {
 """``--heads`` values: ``joint`` trains all three heads together; ``semantic``, ``offset``,
 ``npcs`` train one head alone; ``pose`` trains offset + NPCS without the semantic head.
 A comma list of head names (``semantic,npcs``) selects any other combination."""
+
+
+AMP_MODES = ("off", "bf16", "fp16")
+"""``--amp`` values: no autocast, bfloat16 autocast, float16 autocast with gradient scaling."""
 
 
 def parse_loss_weights(text: str) -> LossWeights:
@@ -134,8 +145,12 @@ class TrainConfig:
     background_fraction: float = 0.05
     max_steps_per_epoch: int | None = None
     """Cap on steps per epoch (short runs and tests)."""
-    amp: bool = True
-    """bfloat16 autocast on a GPU (ignored on the CPU)."""
+    amp: str = "off"
+    """Mixed precision on a GPU: ``off``, ``bf16`` (autocast) or ``fp16`` (autocast and a
+    gradient scaler); refused on the CPU."""
+    max_minutes: float | None = None
+    """Wall budget of the run [min] (set-up, training and validation): the epoch in progress
+    stops early enough to be validated and saved, then the run ends (None: no budget)."""
     neighbours: str = "auto"
     """Where neighbour indices are built: ``loader`` (cKDTree in the loader processes),
     ``device`` (cdist + topk on the training device), ``auto`` (device on a GPU)."""
@@ -220,10 +235,17 @@ def _resolve_device(name: str, dist_info: _Dist) -> Any:
     return torch.device("cpu")
 
 
-def _lr_lambda(step: int, total: int, warmup: int) -> float:
-    if step < warmup:
-        return (step + 1) / warmup
-    progress_ = (step - warmup) / max(1, total - warmup)
+def _lr_lambda(step: int, total: int, warmup: int, time_share: Any = None) -> float:
+    """Warm-up then cosine decay to 5 %, by steps; with ``time_share()`` (the share of a wall
+    budget spent) the warm-up ends by 5 % of the budget at the latest and the decay follows
+    the budget where that is ahead of the steps."""
+    share = None if time_share is None else float(time_share())
+    if step < warmup and (share is None or share < 0.05):
+        ramp = (step + 1) / warmup
+        return ramp if share is None else max(ramp, share / 0.05)
+    progress_ = max(0.0, (step - warmup) / max(1, total - warmup))
+    if share is not None:
+        progress_ = max(progress_, (share - 0.05) / 0.95)
     return 0.05 + 0.95 * 0.5 * (1.0 + math.cos(math.pi * min(1.0, progress_)))
 
 
@@ -297,6 +319,14 @@ def train(config: TrainConfig, show_progress: bool = True) -> TrainResult:
     from yoeo_robot.perception.neighbors import min_points
     from yoeo_robot.training.validation import evaluate
 
+    run_start = time.perf_counter()
+    if config.amp not in AMP_MODES:
+        raise UsageError(f"--amp: unknown value {config.amp!r} (valid: {', '.join(AMP_MODES)})")
+    if config.max_minutes is not None and not (
+        math.isfinite(config.max_minutes) and config.max_minutes > 0
+    ):
+        raise UsageError(f"--max-minutes must be a number > 0, got {config.max_minutes}")
+    deadline = None if config.max_minutes is None else run_start + 60.0 * config.max_minutes
     need = min_points(config.model.k, config.model.ratios)
     if config.points < need:
         raise UsageError(f"--points: {config.points} is too few (at least {need})")
@@ -308,7 +338,14 @@ def train(config: TrainConfig, show_progress: bool = True) -> TrainResult:
     dist_info = _setup_distributed(wanted_type)
     device = _resolve_device(config.device, dist_info)
     torch.manual_seed(config.seed + dist_info.rank)
-    amp = bool(config.amp and device.type == "cuda")
+    if config.amp != "off" and device.type != "cuda":
+        raise UsageError(
+            f"--amp {config.amp}: mixed precision needs a CUDA device (--device cuda); "
+            f"on {device.type} train with --amp off (float32)"
+        )
+    amp = config.amp != "off"
+    amp_dtype = torch.float16 if config.amp == "fp16" else torch.bfloat16
+    scaler = torch.amp.GradScaler("cuda", enabled=config.amp == "fp16")
     if config.neighbours not in ("auto", "loader", "device"):
         raise UsageError(
             f"neighbours: unknown value {config.neighbours!r} (valid: auto, loader, device)"
@@ -381,8 +418,15 @@ def train(config: TrainConfig, show_progress: bool = True) -> TrainResult:
         steps_per_epoch = min(steps_per_epoch, config.max_steps_per_epoch)
     total_steps = steps_per_epoch * config.epochs
     warmup = max(1, min(200, total_steps // 20))
+    time_share = None
+    if deadline is not None:
+        budget_s = deadline - run_start
+
+        def time_share() -> float:
+            return (time.perf_counter() - run_start) / budget_s
+
     scheduler = torch.optim.lr_scheduler.LambdaLR(
-        optimizer, partial(_lr_lambda, total=total_steps, warmup=warmup)
+        optimizer, partial(_lr_lambda, total=total_steps, warmup=warmup, time_share=time_share)
     )
     if resume_ckpt is not None:
         optimizer.load_state_dict(resume_ckpt["optimizer"])
@@ -409,6 +453,8 @@ def train(config: TrainConfig, show_progress: bool = True) -> TrainResult:
     from yoeo_robot.perception.losses import yoeo_loss
 
     epoch = start_epoch
+    stopped_by_budget = False
+    val_seconds: float | None = None
     for epoch in range(start_epoch, config.epochs):
         train_set.set_epoch(epoch)
         loader = _loader(
@@ -421,6 +467,7 @@ def train(config: TrainConfig, show_progress: bool = True) -> TrainResult:
         sums: dict[str, float] = {}
         steps = 0
         epoch_start = time.perf_counter()
+        first_step_done = epoch_start
         with progress(transient=True) as bar:
             task = bar.add_task(
                 f"epoch {epoch + 1}/{config.epochs}",
@@ -430,8 +477,25 @@ def train(config: TrainConfig, show_progress: bool = True) -> TrainResult:
             for batch in loader:
                 if steps >= steps_per_epoch:
                     break
+                if deadline is not None and steps > 0:
+                    # the mean step after the first (which carries the loader's start)
+                    now = time.perf_counter()
+                    if steps == 1:
+                        step_s = now - epoch_start
+                    else:
+                        step_s = (now - first_step_done) / (steps - 1)
+                    # keep time to validate and save: the last validation's time, or a
+                    # guess from the training steps before the first one
+                    reserve = val_seconds
+                    if reserve is None:
+                        reserve = 0.5 * step_s * math.ceil(len(val_set) / config.batch)
+                        reserve += min(5.0, 0.05 * (deadline - run_start))
+                    late = time.perf_counter() + step_s + reserve >= deadline
+                    if _any_rank(late, dist_info, device):
+                        stopped_by_budget = True
+                        break
                 batch = batch.to(device).with_device_pyramid(config.model.k, config.model.ratios)
-                with torch.autocast(device.type, dtype=torch.bfloat16, enabled=amp):
+                with torch.autocast(device.type, dtype=amp_dtype, enabled=amp):
                     output = net(
                         batch.features,
                         batch.pyramid.xyz,
@@ -450,21 +514,27 @@ def train(config: TrainConfig, show_progress: bool = True) -> TrainResult:
                     config.heads,
                 )
                 optimizer.zero_grad(set_to_none=True)
-                terms["total"].backward()
+                scaler.scale(terms["total"]).backward()
+                scaler.unscale_(optimizer)
                 torch.nn.utils.clip_grad_norm_(params, 10.0)
-                optimizer.step()
+                scaler.step(optimizer)
+                scaler.update()
                 scheduler.step()
                 for key, value in terms.items():
                     sums[key] = sums.get(key, 0.0) + float(value.detach())
                 steps += 1
+                if steps == 1:
+                    first_step_done = time.perf_counter()
                 bar.update(
                     task,
                     advance=1,
                     description=f"epoch {epoch + 1} loss {sums['total'] / steps:.3f}",
                 )
         train_seconds = time.perf_counter() - epoch_start
+        val_start = time.perf_counter()
         val_loader = _loader(val_set, config, False, dist_info, config.seed, not on_device)
         metrics = evaluate(net, val_loader, device, config.heads, config.loss, amp)
+        val_seconds = time.perf_counter() - val_start
         entry: dict[str, Any] = {
             "epoch": epoch + 1,
             "steps": steps,
@@ -473,6 +543,8 @@ def train(config: TrainConfig, show_progress: bool = True) -> TrainResult:
             **{f"train_loss_{k}": v / max(steps, 1) for k, v in sums.items()},
             **{f"val_{k}": v for k, v in metrics.items()},
         }
+        if stopped_by_budget:
+            entry["stopped_by_budget"] = True
         history.append(entry)
         val_loss = metrics.get("loss_total", math.inf)
         improved = val_loss < best_loss
@@ -504,6 +576,17 @@ def train(config: TrainConfig, show_progress: bool = True) -> TrainResult:
                 curve_path, config, n_params, history, best_metrics, data_summary, dist_info.world
             )
             console.print(_epoch_line(entry, improved))
+        if deadline is not None and not stopped_by_budget:
+            # the next epoch's first step and its validation would not fit either
+            late = time.perf_counter() + val_seconds >= deadline
+            stopped_by_budget = _any_rank(late, dist_info, device)
+        if stopped_by_budget:
+            if dist_info.main:
+                console.print(
+                    f"stopped after epoch {epoch + 1}: the {config.max_minutes:g} min wall "
+                    "budget is spent (checkpoints saved)"
+                )
+            break
     seconds = time.perf_counter() - started
     if dist_info.world > 1:
         import torch.distributed as dist
@@ -519,6 +602,19 @@ def train(config: TrainConfig, show_progress: bool = True) -> TrainResult:
         parameters=n_params,
         seconds=seconds,
     )
+
+
+def _any_rank(flag: bool, dist_info: _Dist, device: Any) -> bool:
+    """``flag`` of this process, or True on every rank when any rank's is (under DDP all
+    ranks must stop at the same step)."""
+    if dist_info.world <= 1:
+        return flag
+    import torch
+    import torch.distributed as dist
+
+    value = torch.tensor([float(flag)], device=device)
+    dist.all_reduce(value, op=dist.ReduceOp.MAX)
+    return bool(value.item() > 0)
 
 
 def _epoch_line(entry: dict[str, Any], improved: bool) -> str:
