@@ -12,6 +12,7 @@ from typing import Protocol
 import numpy as np
 
 from yoeo_robot.partfit.arch import ArchSnap
+from yoeo_robot.partfit.door_sides import DoorSides
 from yoeo_robot.partfit.drawer import DepthConfig, DepthFromBody, DrawerSnap
 from yoeo_robot.partfit.lid import LidSnap
 from yoeo_robot.partfit.mounted import FixedHandleSnap, MountConfig, MountOnFace, SplitOnFace
@@ -25,17 +26,22 @@ __all__ = [
     "FIXED_HANDLES",
     "HANDLE_BEARING",
     "PANEL_CLASSES",
+    "SIDE_CLASSES",
     "CameraOptions",
     "base_fitter",
     "camera_fitters",
     "fit_with",
     "mount_fitter",
+    "side_fitter",
 ]
 
 FACE_CLASSES = ("line_fixed_handle", "round_fixed_handle", "slider_button", "hinge_knob")
 """The classes whose z axis is the outward normal of the face they stand on."""
 PANEL_CLASSES = ("hinge_door", "slider_drawer", "hinge_lid")
 """The classes whose z axis is the normal of their own main face."""
+SIDE_CLASSES = ("hinge_door",)
+"""The classes whose outer face and hinge edge are read from the body and handles around
+them after the other fits (:mod:`.door_sides`)."""
 DRAWER_DEPTH_RATIO = DepthConfig().ratio
 """The camera stage's default drawer depth ratio (:class:`~.drawer.DepthConfig`)."""
 FIXED_HANDLES = frozenset({CLASS_IDS["line_fixed_handle"], CLASS_IDS["round_fixed_handle"]})
@@ -80,6 +86,13 @@ def camera_fitters(class_name: str, options: CameraOptions) -> tuple[Fitter, ...
             fitters += (DepthFromBody(DepthConfig(ratio=options.drawer_depth_ratio)),)
         return fitters
     return ()
+
+
+def side_fitter() -> DoorSides:
+    """The camera-stage step that turns doors onto the face and hinge edge their
+    surroundings show; it runs on a view's parts together (a door's handles are parts of
+    their own), after each part's fitters."""
+    return DoorSides()
 
 
 _BASE_FITTERS: dict[int, Fitter] = {

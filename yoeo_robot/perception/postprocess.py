@@ -29,10 +29,12 @@ from yoeo_robot.partfit.registry import (
     DRAWER_DEPTH_RATIO,
     FACE_CLASSES,
     PANEL_CLASSES,
+    SIDE_CLASSES,
     camera_fitters,
     fit_with,
+    side_fitter,
 )
-from yoeo_robot.parts import CLASS_NAMES, PartEstimate
+from yoeo_robot.parts import CLASS_IDS, CLASS_NAMES, PartEstimate
 from yoeo_robot.perception.align import ransac_umeyama
 from yoeo_robot.perception.cluster import Cluster, ClusterParams, cluster_by_class
 
@@ -149,9 +151,16 @@ class PostprocessConfig(StrictModel):
         "its aligned depth and this ratio times the object's extent behind its front "
         "(yoeo_robot.partfit.drawer.depth_from_body); null keeps the aligned depth.",
     )
+    side_classes: list[str] = Field(
+        default_factory=lambda: list(SIDE_CLASSES),
+        description="Classes whose outer face and hinge edge are read from the object's "
+        "other points and the handles on them, after the other fits: the frame turned "
+        "180 deg when that evidence is strong (yoeo_robot.partfit.door_sides); [] keeps "
+        "the network's sides.",
+    )
     seed: int = Field(default=0, description="Seed of the RANSAC sampling (deterministic).")
 
-    @field_validator("classes", "face_classes", "split_classes", "panel_classes")
+    @field_validator("classes", "face_classes", "split_classes", "panel_classes", "side_classes")
     @classmethod
     def _known_classes(cls, value):
         unknown = sorted(set(value) - set(DEFAULT_CLASS_PARAMS))
@@ -268,6 +277,9 @@ def run_postprocess(
     and those of ``config.panel_classes`` their z axis from their own main face; a drawer
     then joins its depth with the object's extent behind its front
     (:mod:`yoeo_robot.partfit`, fitters by class from :mod:`yoeo_robot.partfit.registry`).
+    Last, the doors of ``config.side_classes`` take their outer face and hinge edge from
+    the object's other points and the handles found on them
+    (:mod:`yoeo_robot.partfit.door_sides`).
     """
     config = config or PostprocessConfig()
     points = np.asarray(points, dtype=float)
@@ -329,6 +341,9 @@ def run_postprocess(
             parts += fitted
         else:
             parts.append(part)
+    if config.side_classes:
+        sided = [CLASS_IDS[name] for name in config.side_classes]
+        parts, _ = side_fitter()(parts, points, sem_label, sided)
     aligned = time.perf_counter()
     parts.sort(key=lambda p: -p.score)
     return PostprocessResult(
