@@ -21,6 +21,9 @@ handle:
     approach: [0.0, 0.0, -1.0] # toward the front face
     closing: [0.0, 1.0, 0.0]   # vertical for a horizontal bar ...
     closing_across_bar: true   # ... and always across a line handle's bar
+    # the pre-shaped fingertips reach 4.7 cm beyond the tool point (3.8 cm + their 0.9 cm
+    # radius): stand 5.2 cm off the front so they do not land on it
+    face_clearance_m: 0.052
 pre_grasp_m: 0.10
 motion:
   type: line
@@ -30,6 +33,7 @@ gripper:
   before_approach: open
   at_grasp: close
   release: true
+  preshape: 0.7                # fingers part-closed: inside the planner's finger cylinder
 retreat_m: 0.10
 speeds:
   contact_tool_speed_mps: 0.05

@@ -19,6 +19,7 @@ gripper:
   before_approach: open
   at_grasp: close
   release: true
+  preshape: 0.7                 # fingers part-closed: inside the planner's finger cylinder
 retreat_m: 0.10
 speeds:
   contact_tool_speed_mps: 0.05

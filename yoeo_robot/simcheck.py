@@ -5,7 +5,9 @@ kinematics of the measured joint angles, base frame). The check then
 
 1. takes the tool pose at the end of the reach onto the grasp (the gripper closes there)
    and measures its distance to the true grasp feature of every true part of the task's
-   class; the nearest part is the one grasped;
+   class (for a feature the hand closes round, from the closed hand's axis: the tool point
+   to where the closed fingertips meet, :data:`HAND_GRASP_DEPTH_M` ahead); the nearest
+   part is the one grasped;
 2. drives that part's true joint with the tool (kinematically, clipped to the joint's
    limits) in one of three ways (:attr:`CheckCriteria.drive`), and measures how far the
    part moved and how far the tool strayed from the part's motion:
@@ -59,6 +61,7 @@ __all__ = [
     "SimCheck",
     "check_in_sim",
     "grasp_feature_distance",
+    "grasp_points",
     "nearest_part",
 ]
 
@@ -186,16 +189,41 @@ def _handle_distance(placed: Any, k: int, tool_position: np.ndarray) -> float:
     return best
 
 
+HAND_GRASP_DEPTH_M = 0.032
+"""Where the closed fingertips of the three-finger hand meet on the tool axis, ahead of the
+tool point [m] (the hand's geometry, :class:`yoeo_robot.sim.physics.config.HandPhysics`):
+a bar anywhere on the axis between the tool point and there is inside the closed hand."""
+
+HELD_FEATURES = ("handle_or_front_edge", "free_edge", "apex", "handle_or_free_edge")
+"""Features the hand closes round (grasp and pull or swing): their grasp error is measured
+from the closed hand's axis, tool point to :data:`HAND_GRASP_DEPTH_M` ahead. A knob's centre
+and a button's face are measured from the tool point."""
+
+
+def grasp_points(feature: str, base_T_tool: np.ndarray) -> np.ndarray:
+    """The base-frame points (N, 3) a grasp ``feature`` is measured from: the tool point, and
+    for :data:`HELD_FEATURES` the closed hand's axis ahead of it (every 4 mm)."""
+    T = np.asarray(base_T_tool, dtype=float)
+    if feature not in HELD_FEATURES:
+        return T[:3, 3][None, :]
+    depths = np.linspace(0.0, HAND_GRASP_DEPTH_M, 9)
+    return T[:3, 3][None, :] + depths[:, None] * T[:3, 2][None, :]
+
+
 def nearest_part(
     placed: Any, target_class: str, feature: str, tool_position: np.ndarray
 ) -> tuple[int, float] | None:
     """The true part of ``target_class`` whose grasp ``feature`` lies nearest a base-frame
-    tool position, and that distance [m]; None when the object has no such part."""
+    tool position (3,) or any of several points (N, 3) (:func:`grasp_points`), and that
+    distance [m]; None when the object has no such part."""
     wanted = CLASS_IDS[target_class]
     candidates = [k for k, p in enumerate(placed.obj.parts) if p.class_id == wanted]
     if not candidates:
         return None
-    distances = {k: grasp_feature_distance(placed, k, feature, tool_position) for k in candidates}
+    points = np.atleast_2d(np.asarray(tool_position, dtype=float))
+    distances = {
+        k: min(grasp_feature_distance(placed, k, feature, p) for p in points) for k in candidates
+    }
     k = min(distances, key=distances.get)
     return k, distances[k]
 
@@ -277,9 +305,9 @@ def check_in_sim(
     if reach is None or len(segments[reach].q_measured) == 0:
         return SimCheck(False, "the reach onto the grasp was not executed", target_class,
                         criteria=crit)  # fmt: skip
-    tool = fk(segments[reach].q_measured[-1])[:3, 3]
+    points = grasp_points(criteria.feature, fk(segments[reach].q_measured[-1]))
     obj = placed.obj
-    nearest = nearest_part(placed, target_class, criteria.feature, tool)
+    nearest = nearest_part(placed, target_class, criteria.feature, points)
     if nearest is None:
         return SimCheck(False, f"the object has no {target_class}", target_class, criteria=crit)
     k, grasp_error = nearest

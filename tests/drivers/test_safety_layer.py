@@ -279,3 +279,30 @@ def test_joint_error_stops_the_arm():
     assert 30 <= int((err.log.phase != 2).sum()) <= 33
     assert arm.stop_count >= 1 and not arm.received[-1][1].any()
     arm.close()
+
+
+def _set_moving(arm, speed_deg_s: float, cycles: int) -> None:
+    """The mock arm's joint 1 moving at ``speed_deg_s``, still commanded so for ``cycles``
+    ticks (a stop that left it rebounding, a squeeze that nudges it)."""
+    with arm._io:
+        arm._qd[0] = np.deg2rad(speed_deg_s)
+        arm._fifo.extend(np.eye(6)[0] * np.deg2rad(speed_deg_s) for _ in range(cycles))
+
+
+def test_execute_waits_for_a_settling_arm_before_the_start_check(arm):
+    _set_moving(arm, 5.0, 20)  # moves for 0.2 s more, then settles
+    traj = move(arm, [0, 0, 0, 0, 0, 5])
+    log = arm.execute(traj)
+    assert log.status == "completed"
+    assert 0.15 <= arm.last_rest_wait_s <= arm.limits.rest_timeout_s
+
+
+def test_execute_refuses_an_arm_that_keeps_moving(arm):
+    _set_moving(arm, 5.0, 500)  # still moving after the 1 s wait
+    traj = move(arm, [0, 0, 0, 0, 0, 5])
+    before = arm.commands_received
+    with pytest.raises((AccelerationLimitRefusal, StartStateRefusal)) as info:
+        arm.execute(traj)
+    assert info.value.exit_code == 4
+    assert arm.commands_received == before
+    assert arm.last_rest_wait_s >= arm.limits.rest_timeout_s - 0.02

@@ -94,6 +94,7 @@ def test_save_and_load_roundtrip(robot, tmp_path):
     loaded = TaskPlan.load(tmp_path / "plan")
     assert [s.name for s in loaded.segments] == [s.name for s in plan.segments]
     assert [s.command for s in loaded.segments] == [s.command for s in plan.segments]
+    assert [s.closure for s in loaded.segments] == [s.closure for s in plan.segments]
     for a, b in zip(loaded.moves, plan.moves, strict=True):
         np.testing.assert_allclose(a.trajectory.q, b.trajectory.q)
         np.testing.assert_allclose(a.trajectory.qd, b.trajectory.qd)
@@ -223,3 +224,32 @@ def test_the_back_off_shortens_where_the_arm_cannot_follow_it_all(robot, monkeyp
     limit[0] = 0.01  # not even half of it
     with pytest.raises(PathNotFollowable, match="too far"):
         plan()
+
+
+def test_the_pre_shape_and_the_face_clearance_reach_the_plan(robot):
+    """The drawer task opens the hand to its pre-shape (before the approach and at the
+    release) and stands the tool point off the front by its face clearance."""
+    task = load_task("drawer", TASKS)
+    assert task.gripper.preshape is not None and task.handle is not None
+    plan = _plan(robot, "drawer", "drawer")
+    by_name = {s.name: s for s in plan.segments}
+    assert by_name["prepare"].command == "open"
+    assert by_name["prepare"].closure == pytest.approx(task.gripper.preshape)
+    assert by_name["release"].closure == pytest.approx(task.gripper.preshape)
+    assert by_name["grasp"].closure is None
+    scene = example("drawer")
+    target = scene.parts[plan.target_index]
+    R, t = np.asarray(target.R), np.asarray(target.t)
+    front = (R.T @ (plan.grasp_pose[:3, 3] - t))[2] - np.asarray(target.extents)[2] / 2
+    assert front >= task.handle.grasp.face_clearance_m - 1e-6
+    # without the clearance the tool point sits at the handle, nearer the front
+    plain = task.model_copy(
+        update={
+            "handle": task.handle.model_copy(
+                update={"grasp": task.handle.grasp.model_copy(update={"face_clearance_m": None})}
+            )
+        }
+    )
+    base = plan_task(plain, list(scene.parts), robot, robot.home_q, object_box=scene.object_box)
+    front_plain = (R.T @ (base.grasp_pose[:3, 3] - t))[2] - np.asarray(target.extents)[2] / 2
+    assert front_plain < front - 0.01

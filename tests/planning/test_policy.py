@@ -40,8 +40,16 @@ def test_handle_on_the_front_is_used_else_the_top_edge():
     assert find_handle(task, parts, 0) == 1
     poses = resolve_task_poses(task, parts, 0)
     handle = parts[1]
-    np.testing.assert_allclose(poses.grasp[:3, 3], handle.t)
     np.testing.assert_allclose(poses.grasp[:3, 2], -parts[0].R[:, 2])  # toward the front
+    # in front of the handle's centre, standing off the front by the face clearance
+    drawer = parts[0]
+    local = drawer.R.T @ (poses.grasp[:3, 3] - drawer.t)
+    handle_local = drawer.R.T @ (handle.t - drawer.t)
+    np.testing.assert_allclose(local[:2], handle_local[:2], atol=1e-12)
+    front = local[2] - drawer.extents[2] / 2
+    assert front == pytest.approx(
+        max(task.handle.grasp.face_clearance_m, handle_local[2] - drawer.extents[2] / 2)
+    )
     # a horizontal bar: fingers close across it, vertically
     assert abs(poses.grasp[:3, 0] @ handle.R[:, 0]) < 1e-9
     assert abs(abs(poses.grasp[:3, 0] @ parts[0].R[:, 1]) - 1.0) < 1e-9

@@ -110,3 +110,51 @@ def test_a_lid_lifted_on_its_true_hinge(world):
 def test_classes_without_criteria(drawer):
     check = check_in_sim("slider_lid", drawer, [], point_fk)
     assert check.success is None and "no simulated check" in check.message
+
+
+def test_a_bar_inside_the_closed_hand_counts_as_grasped(drawer):
+    """A tool point short of the edge along its own axis holds it (the closed fingertips meet
+    HAND_GRASP_DEPTH_M ahead); the same distance across the axis does not."""
+    from yoeo_robot.simcheck import HAND_GRASP_DEPTH_M, grasp_points
+
+    k, edge, axis = _drawer_grasp(drawer)
+    approach = np.array([0.0, 0.0, -1.0])  # from above onto the top edge
+    R = np.column_stack([np.cross([0.0, 1.0, 0.0], approach), [0.0, 1.0, 0.0], approach])
+    short = make_T(R, edge - 0.025 * approach)
+    points = grasp_points("handle_or_front_edge", short)
+    assert len(points) > 1
+    assert grasp_feature_distance(drawer, k, "handle_or_front_edge", points[-1]) < 0.01
+    # measured from the tool point alone, 2.5 cm: over the 2 cm tolerance
+    assert grasp_feature_distance(drawer, k, "handle_or_front_edge", short[:3, 3]) > 0.02
+    beside = make_T(R, edge + 0.025 * axis)  # 2.5 cm in front of the edge
+    near = min(
+        grasp_feature_distance(drawer, k, "handle_or_front_edge", p)
+        for p in grasp_points("handle_or_front_edge", beside)
+    )
+    assert near > 0.02
+    # a knob's centre is measured from the tool point only
+    assert len(grasp_points("centre", short)) == 1
+    assert 0.02 < HAND_GRASP_DEPTH_M < 0.05
+
+
+def test_the_hand_grasp_depth_is_where_the_closed_fingertips_meet():
+    import math
+
+    from yoeo_robot.sim.physics.config import HandPhysics
+    from yoeo_robot.simcheck import HAND_GRASP_DEPTH_M
+
+    h = HandPhysics()
+    closed = h.open_angle_rad - h.travel_rad
+    knuckle = np.asarray(h.knuckles_m[0])
+    z = (
+        knuckle[2]
+        + h.proximal_length_m * math.cos(closed)
+        + h.distal_length_m * math.cos(closed - h.distal_bend_rad)
+    )
+    r = (
+        math.hypot(knuckle[0], knuckle[1])
+        + h.proximal_length_m * math.sin(closed)
+        + h.distal_length_m * math.sin(closed - h.distal_bend_rad)
+    )
+    assert abs(r) < 0.005, "closed, the fingertips meet on the tool axis"
+    assert z == pytest.approx(HAND_GRASP_DEPTH_M, abs=0.003)

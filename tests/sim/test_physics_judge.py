@@ -83,6 +83,18 @@ def test_nothing_under_the_fingers_when_they_closed_is_a_missed_grasp():
     assert check.grasped is False
 
 
+def test_a_cage_that_the_motion_pulls_onto_the_fingers_is_a_grasp():
+    # no finger on the part when the hand closed (t = 0.5 s), fingers on it from the
+    # motion's first tenth on: held, so a grasp
+    on = [False] * 65 + [True] * 435
+    check = _judge(0.19, on)
+    assert check.grasped is False
+    assert check.success is True
+    # touched only now and then during the motion: still a missed grasp
+    sparse = [False] * 400 + [True] * 100
+    assert _judge(0.19, sparse).category == "missed_grasp"
+
+
 def test_a_hard_contact_is_a_collision_even_when_the_part_moved():
     check = _judge(0.19, [True] * 500, force=400.0)
     assert (check.success, check.category) == (False, "collided")

@@ -353,6 +353,8 @@ class ArmDriver(ABC):
         self.continuous = ~limits.bounded
         self.control_period_s = BASE_CYCLE_S
         self.kp_per_s = float(config.control.kp_per_s)
+        self.last_rest_wait_s = 0.0
+        """How long the last :meth:`execute` waited for the arm to come to rest [s]."""
         self._connected = False
         self._send_lock = threading.RLock()
         self._stop_requested = threading.Event()
@@ -786,6 +788,24 @@ class ArmDriver(ABC):
                 )
 
     # ------------------------------------------------------------------ after a stop
+    def _await_rest(self, state: JointState) -> JointState:
+        """Before a trajectory: when a joint still moves faster than
+        ``limits.rest_speed_rad_s`` (the arm settling after a stop, a gripper's squeeze
+        nudging it), read it until it is at rest, at most ``limits.rest_timeout_s``, and
+        return the last reading. Nothing is sent: the previous motion ended with the arm
+        stopped. Still moving after that, the start check refuses the trajectory (exit 4)."""
+        lim = self.limits
+        start = self.clock.now()
+        self.last_rest_wait_s = 0.0
+        while float(np.max(np.abs(np.asarray(state.qd, float)))) > lim.rest_speed_rad_s:
+            elapsed = self.clock.now() - start
+            if elapsed >= lim.rest_timeout_s:
+                break
+            self.clock.sleep(self.control_period_s)
+            state = self._read_state()
+            self.last_rest_wait_s = self.clock.now() - start
+        return state
+
     def _confirm_rest(self, failure: str | None, cursor: _Cursor | None = None) -> RestCheck:
         """Read the arm after a stop until every joint is below ``limits.rest_speed_rad_s``
         or ``limits.rest_timeout_s`` has passed; each fresh reading becomes a ``stop`` row of
@@ -928,7 +948,7 @@ class ArmDriver(ABC):
         """
         self._require_ready()
         kp = self.kp_per_s if kp_per_s is None else float(kp_per_s)
-        state = self._read_state()
+        state = self._await_rest(self._read_state())
         check_trajectory(trajectory, self.limits, q_start=state.q, qd_start=state.qd)
         cursor = _Cursor(LogBuilder(self.n_joints, self.control_period_s, self.backend_name))
         cursor.q_plan = trajectory.q[0]
@@ -1152,9 +1172,12 @@ class ArmDriver(ABC):
         self._require_connected()
         return GripperState(closure=self._read_fingers(), contact=False, mode="read")
 
-    def open_gripper(self, *, timeout_s: float | None = None) -> GripperState:
-        """Open all three fingers (position mode) and wait until they stop."""
-        return self._finger_position(np.zeros(N_FINGERS), timeout_s)
+    def open_gripper(self, *, closure: float = 0.0, timeout_s: float | None = None) -> GripperState:
+        """Open all three fingers (position mode) to ``closure`` (0: fully open; a task's
+        pre-shape opens them part-way) and wait until they stop."""
+        if not 0.0 <= closure < 1.0:
+            raise ValueError(f"an open hand's closure must be in [0, 1), got {closure}")
+        return self._finger_position(np.full(N_FINGERS, float(closure)), timeout_s)
 
     def close_gripper(
         self,

@@ -110,6 +110,8 @@ class Segment:
         description: one line for humans.
         trajectory: the move's 100 Hz trajectory (``None`` for gripper commands).
         command: ``open`` or ``close`` for gripper commands (``None`` for moves).
+        closure: the closure an ``open`` goes to (the task's pre-shape; ``None``: fully
+            open).
         phase: ``approach`` / ``contact`` / ``retreat`` for moves.
     """
 
@@ -119,6 +121,7 @@ class Segment:
     trajectory: JointTrajectory | None = None
     command: str | None = None
     phase: str | None = None
+    closure: float | None = None
 
     @property
     def duration_s(self) -> float:
@@ -216,6 +219,8 @@ class TaskPlan:
             item: dict = {"kind": seg.kind, "name": seg.name, "description": seg.description}
             if seg.kind == "gripper":
                 item["command"] = seg.command
+                if seg.closure is not None:
+                    item["closure"] = seg.closure
             else:
                 assert seg.trajectory is not None and rng is not None
                 item.update(
@@ -298,7 +303,13 @@ class TaskPlan:
         for item in data["segments"]:
             if item["kind"] == "gripper":
                 segments.append(
-                    Segment("gripper", item["name"], item["description"], command=item["command"])
+                    Segment(
+                        "gripper",
+                        item["name"],
+                        item["description"],
+                        command=item["command"],
+                        closure=item.get("closure"),
+                    )
                 )
                 continue
             start, end = item["sample_range"]
@@ -428,7 +439,12 @@ def _time_and_check(
         (
             "gripper",
             "prepare",
-            f"{gripper.before_approach} the gripper",
+            f"{gripper.before_approach} the gripper"
+            + (
+                f" to its pre-shape (closure {gripper.preshape:.2f})"
+                if gripper.before_approach == "open" and gripper.preshape is not None
+                else ""
+            ),
             None,
             gripper.before_approach,
         ),
@@ -458,7 +474,8 @@ def _time_and_check(
     )
     steps.append(("move", "motion", f"{task.name}: {what}", attempt.motion, "contact"))
     if gripper.release:
-        steps.append(("gripper", "release", "open the gripper", None, "open"))
+        to = "" if gripper.preshape is None else f" to its pre-shape ({gripper.preshape:.2f})"
+        steps.append(("gripper", "release", f"open the gripper{to}", None, "open"))
     steps += [
         (
             "move",
@@ -481,7 +498,8 @@ def _time_and_check(
     clock = 0.0
     for kind, name, description, waypoints, extra in steps:
         if kind == "gripper":
-            segments.append(Segment("gripper", name, description, command=extra))
+            closure = gripper.preshape if extra == "open" else None
+            segments.append(Segment("gripper", name, description, command=extra, closure=closure))
             continue
         assert waypoints is not None and extra is not None
         try:

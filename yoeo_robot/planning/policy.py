@@ -120,6 +120,8 @@ def grasp_frame(
     point = R_h @ (point + np.asarray(spec.offset_m)) + np.asarray(holder.t, dtype=float)
     z = R_t @ np.asarray(spec.approach)
     x = R_t @ np.asarray(spec.closing)
+    if spec.face_clearance_m is not None:
+        point = point - _face_shortfall(target, point, z, spec.face_clearance_m) * z
     if spec.closing_across_bar and CLASS_NAMES[int(holder.class_id)] == "line_fixed_handle":
         across = np.cross(z, R_h[:, 0])
         if np.linalg.norm(across) > 1e-6:
@@ -132,6 +134,22 @@ def grasp_frame(
     T[:3, :3] = np.column_stack([x, y, z])
     T[:3, 3] = point
     return T
+
+
+def _face_shortfall(
+    target: PartEstimate, point: np.ndarray, approach: np.ndarray, clearance_m: float
+) -> float:
+    """How much nearer than ``clearance_m`` ``point`` stands to the target's face that
+    ``approach`` runs into (the box face whose outward normal is most against it) [m];
+    0 when it stands far enough."""
+    R = np.asarray(target.R, dtype=float)
+    half = np.asarray(target.extents, dtype=float) / 2.0
+    along = R.T @ approach
+    axis = int(np.argmax(np.abs(along)))
+    sign = -1.0 if along[axis] > 0 else 1.0  # the face's outward normal opposes the approach
+    local = R.T @ (np.asarray(point, dtype=float) - np.asarray(target.t, dtype=float))
+    distance = sign * local[axis] - half[axis]
+    return max(0.0, float(clearance_m) - distance) / max(abs(float(along[axis])), 1e-6)
 
 
 def _joint(target: PartEstimate) -> tuple[int, np.ndarray, np.ndarray]:

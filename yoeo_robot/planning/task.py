@@ -64,6 +64,16 @@ class GraspSpec(StrictModel):
         default=False,
         description="for a line_fixed_handle: close across its bar (perpendicular to its x)",
     )
+    face_clearance_m: float | None = Field(
+        default=None,
+        ge=0.0,
+        le=0.15,
+        description=(
+            "the tool point stands at least this far in front of the target's face that the"
+            " approach runs into (the tool backs off along the approach): the reach of the"
+            " pre-shaped fingertips beyond the tool point plus a margin [m]"
+        ),
+    )
 
     @field_validator("point")
     @classmethod
@@ -152,6 +162,10 @@ class GripperSpec(StrictModel):
     before_approach: Literal["open", "close"] = "open"
     at_grasp: Literal["close", "none"] = "close"
     release: bool = True
+    preshape: float | None = Field(default=None, ge=0.0, lt=1.0)
+    """Closure (0 open .. 1 closed) an ``open`` goes to, before the approach and at the
+    release, instead of fully open: the hand's pre-shape, a span that clears the part and
+    stays inside the planner's finger cylinder (``None``: fully open)."""
 
 
 class SpeedSpec(StrictModel):

@@ -148,7 +148,8 @@ def execute_plan(
                 run.log = arm.execute(seg.trajectory)
                 run.status = run.log.status
             elif seg.command == "open":
-                run.gripper = _gripper_dict(arm.open_gripper())
+                closure = 0.0 if seg.closure is None else float(seg.closure)
+                run.gripper = _gripper_dict(arm.open_gripper(closure=closure))
             elif seg.command == "close":
                 run.gripper = _gripper_dict(arm.close_gripper(mode=close_mode))
             else:

@@ -149,8 +149,9 @@ class PhysicalRun:
 
 
 def open_physical_run(res: RunResources, scene: SimScene, q_start: np.ndarray) -> PhysicalRun:
-    """Build the physics world of ``scene`` with the arm at ``q_start`` [rad] and connect the
-    physics arm on it, with the run's driver sections (safety, control, gripper)."""
+    """Build the physics world of ``scene`` with the arm at ``q_start`` [rad] (the fingers in
+    the task's pre-shape, when it has one) and connect the physics arm on it, with the run's
+    driver sections (safety, control, gripper)."""
     from yoeo_robot.drivers.physics import PhysicsDriverConfig, open_physics_driver
     from yoeo_robot.sim.physics import PhysicsWorld
 
@@ -161,6 +162,11 @@ def open_physical_run(res: RunResources, scene: SimScene, q_start: np.ndarray) -
     world = PhysicsWorld.build(
         res.robot.name, scene.placed, scene.world.table, arm_q=q_start, **kwargs
     )
+    # the hand starts in the task's pre-shape: fully open it spans about 21 cm, beyond the
+    # planner's finger cylinder that the start pose was checked with
+    preshape = res.task.gripper.preshape
+    if preshape is not None:
+        world.reset_fingers(preshape)
     source = res.driver_config
     config = PhysicsDriverConfig(
         robot=source.robot,
@@ -178,15 +184,18 @@ def aimed_part(target_class: str, placed: Any, plan: TaskPlan, fk: Any) -> int |
     """The true part of ``target_class`` nearest the plan's grasp (the tool at the end of
     the reach, planner kinematics): the part the run means to act on."""
     from yoeo_robot.parts import CLASS_IDS
-    from yoeo_robot.simcheck import CRITERIA, nearest_part
+    from yoeo_robot.simcheck import CRITERIA, grasp_points, nearest_part
 
     reach = next((s for s in plan.segments if s.name == "reach"), None)
     if reach is None or reach.trajectory is None:
         return placed.target_part
-    tool = fk(reach.trajectory.q[-1])[:3, 3]
+    T = fk(reach.trajectory.q[-1])
+    tool = T[:3, 3]
     criteria = CRITERIA.get(target_class)
     if criteria is not None:
-        nearest = nearest_part(placed, target_class, criteria.feature, tool)
+        nearest = nearest_part(
+            placed, target_class, criteria.feature, grasp_points(criteria.feature, T)
+        )
         return None if nearest is None else nearest[0]
     # a class without a check has no grasp feature: the part whose centre is nearest
     cid = CLASS_IDS[target_class]

@@ -19,7 +19,9 @@ A failure gets one category (:data:`FAILURE_KINDS`), the first that applies:
 over_torque   the driver stopped the arm at its joint-torque limit during the motion
 collided      the arm was blocked before the motion (stopped at its torque limit on the
               way to the grasp), or a contact force above the bound (a strike)
-missed_grasp  when the gripper had closed, no finger touched the part
+missed_grasp  when the gripper had closed, no finger touched the part, and no finger held
+              it through the motion either (a cage round a bar that the motion pulls onto
+              the fingers is a grasp)
 slipped       held at the grasp, but the hand lost the part during the motion
 stalled       held, yet the part did not travel far enough (blocked, stuck, too far)
 not_executed  the motion was not executed to its end (another fault, an interrupt)
@@ -263,7 +265,11 @@ def judge_physical(
             f"the {target_class} moved {amount(motion)}",
             **common,
         )
-    if not press and grasped is False:
+    caged = held_share is not None and held_share >= criteria.min_hold_share
+    if not press and grasped is False and not caged:
+        # no finger on the part once closed, and none held it through the motion either (a
+        # hand closed round a bar without touching it, a cage, is held once the motion
+        # pulls the bar onto the fingers)
         return PhysicsCheck(
             False,
             "missed_grasp",

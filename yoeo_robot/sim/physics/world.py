@@ -75,6 +75,7 @@ class PhysicsWorld:
         self._lag_actadr = np.array([m.actuator_actadr[a] for a in self._lag_act])
         self._finger_ids = np.array([joint_id(j) for j in self.layout.finger_joints])
         self._finger_qpos = np.array([m.jnt_qposadr[j] for j in self._finger_ids])
+        self._finger_qvel = np.array([m.jnt_dofadr[j] for j in self._finger_ids])
         self._finger_act = np.array(
             [actuator_id(f"finger_{n}") for n in range(1, len(self._finger_ids) + 1)]
         )
@@ -135,6 +136,15 @@ class PhysicsWorld:
         self.data.act[self._lag_actadr] = q
         self.data.ctrl[self._lag_act] = 0.0
         self.data.ctrl[self._rate_act] = 0.0
+        self._mj.mj_forward(self.model, self.data)
+
+    def reset_fingers(self, closure: float) -> None:
+        """Put the fingers at rest at ``closure`` (0 open .. 1 closed), held there (for
+        setting up a scene: the hand a run starts with)."""
+        closure = float(np.clip(closure, 0.0, 1.0))
+        self.data.qpos[self._finger_qpos] = closure * self.config.hand.travel_rad
+        self.data.qvel[self._finger_qvel] = 0.0
+        self.set_fingers(closure)
         self._mj.mj_forward(self.model, self.data)
 
     def set_arm_velocity(self, qdot: np.ndarray) -> np.ndarray:
