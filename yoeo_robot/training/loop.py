@@ -535,6 +535,11 @@ def train(config: TrainConfig, show_progress: bool = True) -> TrainResult:
         val_loader = _loader(val_set, config, False, dist_info, config.seed, not on_device)
         metrics = evaluate(net, val_loader, device, config.heads, config.loss, amp)
         val_seconds = time.perf_counter() - val_start
+        if deadline is not None and not stopped_by_budget:
+            # stop now when one more step, its validation and the saving would not fit
+            step_s = train_seconds / max(steps, 1)
+            late = time.perf_counter() + step_s + 1.5 * val_seconds >= deadline
+            stopped_by_budget = _any_rank(late, dist_info, device)
         entry: dict[str, Any] = {
             "epoch": epoch + 1,
             "steps": steps,
@@ -576,10 +581,6 @@ def train(config: TrainConfig, show_progress: bool = True) -> TrainResult:
                 curve_path, config, n_params, history, best_metrics, data_summary, dist_info.world
             )
             console.print(_epoch_line(entry, improved))
-        if deadline is not None and not stopped_by_budget:
-            # the next epoch's first step and its validation would not fit either
-            late = time.perf_counter() + val_seconds >= deadline
-            stopped_by_budget = _any_rank(late, dist_info, device)
         if stopped_by_budget:
             if dist_info.main:
                 console.print(
