@@ -73,6 +73,8 @@ CONFLICTS = [
     (("synth", "--samples", "d", "--out", "o"), ("--samples", "--out")),
     (("synth", "--samples", "d", "--objects", "3"), ("--samples", "--objects")),
     (("synth", "--out", "o", "--merge", "--views", "2"), ("--merge", "--views")),
+    (("synth", "--out", "o", "--merge", "--sensor", "stereo"), ("--merge", "--sensor")),
+    (("synth", "--out", "o", "--no-noise", "--sensor", "stereo"), ("--no-noise", "--sensor")),
     (
         ("train", "--data", "d", "--out", "o.pt", "--resume", "o.last.pt", "--init", "b.pt"),
         ("--resume", "--init"),
