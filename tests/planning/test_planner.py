@@ -253,3 +253,38 @@ def test_the_pre_shape_and_the_face_clearance_reach_the_plan(robot):
     base = plan_task(plain, list(scene.parts), robot, robot.home_q, object_box=scene.object_box)
     front_plain = (R.T @ (base.grasp_pose[:3, 3] - t))[2] - np.asarray(target.extents)[2] / 2
     assert front_plain < front - 0.01
+
+
+def test_the_back_off_and_retreat_keep_clear_of_the_moved_part(robot, monkeypatch):
+    """After the release the opened drawer stands out of the body box: the planner checks
+    the back-off and the retreat against the drawer and its handle where the pull left
+    them, and refuses a plan whose retreat would run into them."""
+    import yoeo_robot.planning.planner as planner_module
+    from yoeo_robot.planning.collision import ObjectBox
+    from yoeo_robot.planning.policy import resolve_task_poses
+
+    task = load_task("drawer", TASKS)
+    scene = example("drawer")
+    parts = list(scene.parts)
+    poses = resolve_task_poses(task, parts, 0)
+    moved = planner_module.moved_part_boxes(task, parts, poses)
+    assert [name for name, _ in moved] == ["moved slider_drawer box", "moved line_fixed_handle box"]
+    drawer = parts[0]
+    shift = moved[0][1].base_T_box[:3, 3] - np.asarray(drawer.t)
+    # pulled 0.2 m along the drawer's axis (+z of its frame), turned not at all
+    np.testing.assert_allclose(shift, 0.2 * np.asarray(drawer.R)[:, 2], atol=1e-6)
+    np.testing.assert_allclose(moved[0][1].base_T_box[:3, :3], drawer.R, atol=1e-9)
+    plan = _plan(robot, "drawer", "drawer")  # the real check passes on the example
+    assert plan.segments[-1].name == "retreat"
+
+    home_tool = robot.fk(robot.home_q)[:3, 3]
+
+    def in_the_way(task_, parts_, poses_):
+        T = np.eye(4)
+        T[:3, 3] = home_tool
+        return [("moved slider_drawer box", ObjectBox(T, np.array([0.3, 0.3, 0.3])))]
+
+    monkeypatch.setattr(planner_module, "moved_part_boxes", in_the_way)
+    with pytest.raises(SafetyRefusal) as info:
+        _plan(robot, "drawer", "drawer")
+    assert "moved slider_drawer box" in str(info.value)

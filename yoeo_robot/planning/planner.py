@@ -15,7 +15,9 @@
 8. ``move`` retreat: joint-space move back to the start state (``retreat``).
 
 Every move starts and ends at rest, so gripper commands run between them with the arm still.
-A plan is checked for collisions (table, object box) and limits before it is returned; any
+A plan is checked for collisions (table, object box; after the release also the moved part and
+its handle where the motion left them, :func:`moved_part_boxes`) and limits before it is
+returned; any
 refusal is raised, never returned. :meth:`TaskPlan.save` writes ``plan.json`` (everything,
 segments with their sample ranges), ``trajectory.npz`` and ``trajectory.csv`` (all moves
 joined at 100 Hz with phase labels); :meth:`TaskPlan.load` reads them back.
@@ -26,6 +28,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -426,6 +429,7 @@ def _time_and_check(
     box: ObjectBox | None,
     config: PlannerConfig,
     workspace: WorkspaceBox | None = None,
+    moved: Sequence[tuple[str, ObjectBox]] = (),
 ) -> tuple[list[Segment], list[float], list[ClearanceReport]]:
     timing = replace(
         config.timing,
@@ -524,11 +528,45 @@ def _time_and_check(
             config=config.collision,
             time_offset_s=clock,
         )
+        if name in ("back_off", "retreat"):
+            # the part the hand moved stands where the motion left it (out of the body box)
+            for what, moved_box in moved:
+                check_trajectory(
+                    robot,
+                    timed.trajectory,
+                    table=None,
+                    object_box=moved_box,
+                    config=config.collision,
+                    time_offset_s=clock,
+                    obstacle_name=what,
+                )
         clock += timed.trajectory.duration_s
         segments.append(Segment("move", name, description, timed.trajectory, phase=extra))
         ratios += [timed.max_velocity_ratio, timed.max_acceleration_ratio]
         reports.append(report)
     return segments, ratios, reports
+
+
+def moved_part_boxes(
+    task: TaskSpec, parts: Sequence[PartEstimate], poses: TaskPoses
+) -> list[tuple[str, ObjectBox]]:
+    """The boxes of the part the closed hand moved, and of the handle it held, where the
+    task's motion leaves them (the hand's rigid motion from the grasp to the release applied
+    to their estimated boxes): obstacles of the back-off and the retreat, which the body box
+    does not cover (an opened drawer stands out of it). None when the hand holds nothing."""
+    if task.gripper.at_grasp != "close":
+        return []
+    moved = np.asarray(poses.motion.poses[-1], float) @ np.linalg.inv(poses.grasp)
+    out: list[tuple[str, ObjectBox]] = []
+    for i in (poses.target_index, poses.handle_index):
+        if i is None:
+            continue
+        part = parts[i]
+        T = np.eye(4)
+        T[:3, :3] = np.asarray(part.R, float)
+        T[:3, 3] = np.asarray(part.t, float)
+        out.append((f"moved {part.class_name} box", ObjectBox(moved @ T, np.asarray(part.extents))))
+    return out
 
 
 def _check_workspace(
@@ -653,7 +691,15 @@ def plan_task(
             try:
                 attempt = _follow_task(robot, task, poses, candidate.q, config)
                 segments, ratios, reports = _time_and_check(
-                    robot, task, attempt, q_start, table, box, config, workspace
+                    robot,
+                    task,
+                    attempt,
+                    q_start,
+                    table,
+                    box,
+                    config,
+                    workspace,
+                    moved=moved_part_boxes(task, parts, poses),
                 )
             except SafetyRefusal as exc:
                 first_error = first_error or exc
