@@ -1,8 +1,10 @@
-"""``python -m yoeo_robot.evalsets --out DIR --objects N --views V --seed S``.
+"""``python -m yoeo_robot.evalsets --out DIR --objects N --views V --seed S
+[--sources procedural,kitchen,robosuite,metaworld]``.
 
 Writes the evaluation family's dataset (``DIR/val``, ``DIR/test``, ``DIR/index.json``);
 human output on stderr, with ``--json`` one JSON object (the index and the time) on
-stdout. Exit 0 on success, 2 for a bad argument, 3 for an invalid value.
+stdout. Exit 0 on success, 2 for a bad argument or a source whose package is not
+installed (one line saying which and how to install it), 3 for an invalid value.
 """
 
 from __future__ import annotations
@@ -23,6 +25,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="dataset seed: same seed, same bytes")
     p.add_argument("--points", type=int, default=16384, help="points per view (default 16384)")
     p.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    p.add_argument(
+        "--sources",
+        default="procedural",
+        help="comma-separated object sources: procedural (this family's builders), kitchen "
+        "(gymnasium-robotics), robosuite, metaworld; the last three read the MuJoCo models "
+        "of that optional package (default procedural)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     return p
 
@@ -32,11 +41,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     from contextlib import nullcontext
 
     from yoeo_robot.console import console, emit_json, progress, stdout_reserved_for_json
-    from yoeo_robot.errors import YoeoError
+    from yoeo_robot.errors import UsageError, YoeoError
     from yoeo_robot.evalsets.dataset import EvalSetConfig, generate_evalset
+    from yoeo_robot.evalsets.mujoco_geoms import MissingModelPackage
 
+    sources = tuple(s.strip() for s in args.sources.split(",") if s.strip())
     try:
-        config = EvalSetConfig(args.objects, args.views, args.seed, n_points=args.points)
+        config = EvalSetConfig(
+            args.objects, args.views, args.seed, n_points=args.points, sources=sources
+        )
+    except (MissingModelPackage, UsageError) as exc:
+        print(f"error: {exc.one_line()}", file=sys.stderr)  # one line, never wrapped
+        return 2
     except YoeoError as exc:
         console.print(f"error: {exc}")
         return 3

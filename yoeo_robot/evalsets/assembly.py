@@ -81,6 +81,11 @@ class Assembly:
     category: str
     body_color: Color = (190, 190, 190)
     params: dict[str, Any] = field(default_factory=dict)
+    hinge_tolerance: float = 0.0
+    """How far a revolute joint's line may pass from the spec's line, as a fraction of the
+    part's box diagonal. 0 (this family's own builders): exactly on it (1 um). Models made
+    by others (:mod:`.mujoco_objects`) keep their measured hinge, which sits a little off
+    the box edge (a pin beside the panel); the axis direction is always exact."""
     _body: list[trimesh.Trimesh] = field(default_factory=list)
     _specs: list[_Spec] = field(default_factory=list)
 
@@ -164,7 +169,8 @@ class Assembly:
             return Joint(int(JointType.prismatic), np.zeros(3), axis, lo, hi)
         origin = spec.R.T @ (np.asarray(spec.joint.point, dtype=float) - centre)
         off = origin - np.asarray(prior.origin_extent) * extents
-        if np.linalg.norm(off - (off @ axis) * axis) > 1e-6:
+        allowed = max(1e-6, self.hinge_tolerance * float(np.linalg.norm(extents)))
+        if np.linalg.norm(off - (off @ axis) * axis) > allowed:
             raise ValueError(
                 f"{where}: hinge line through {np.round(origin, 5)} in the box, the spec's "
                 f"passes through {np.asarray(prior.origin_extent) * extents}"

@@ -25,8 +25,14 @@ from typing import Any
 import numpy as np
 
 from yoeo_robot import __version__
-from yoeo_robot.errors import InputError
+from yoeo_robot.errors import InputError, UsageError
 from yoeo_robot.evalsets.assembly import sample_states
+from yoeo_robot.evalsets.mujoco_objects import (
+    MUJOCO_OBJECTS,
+    SOURCES,
+    build_mujoco_object,
+    check_source,
+)
 from yoeo_robot.evalsets.objects import CATEGORIES, WALL_MOUNTED, build_object
 from yoeo_robot.evalsets.sensor import STEREO_INTRINSICS, StereoSensor
 from yoeo_robot.evalsets.views import GENERATOR, render_eval_view
@@ -35,13 +41,20 @@ from yoeo_robot.scene import write_scene
 from yoeo_robot.synth.dataset import SPLITS, build_index, empty_split
 
 __all__ = [
+    "OBJECT_SOURCES",
     "SPLITS",
     "EvalSetConfig",
     "EvalSetResult",
+    "build_any",
     "generate_evalset",
     "object_category",
     "object_split",
 ]
+
+
+OBJECT_SOURCES: tuple[str, ...] = ("procedural", *SOURCES)
+"""Where objects come from: this family's own builders (``procedural``) or the MuJoCo
+models of an optional package (:data:`.mujoco_objects.SOURCES`)."""
 
 
 @dataclass(frozen=True)
@@ -49,7 +62,10 @@ class EvalSetConfig:
     """Everything that determines an evaluation dataset's files.
 
     ``objects`` objects (categories in turn, so every category gets its share), ``views``
-    views of each at fresh joint states and camera poses, ``n_points`` points per view.
+    views of each at fresh joint states and camera poses, ``n_points`` points per view;
+    ``sources`` (:data:`OBJECT_SOURCES`) say whose objects make the categories.
+    A MuJoCo source whose package is missing raises
+    :class:`~yoeo_robot.evalsets.mujoco_geoms.MissingModelPackage`.
     """
 
     objects: int
@@ -57,11 +73,25 @@ class EvalSetConfig:
     seed: int = 0
     n_points: int = 16384
     sensor: StereoSensor = field(default_factory=StereoSensor)
+    sources: tuple[str, ...] = ("procedural",)
 
     def __post_init__(self) -> None:
         for name in ("objects", "views", "n_points"):
             if getattr(self, name) < 1:
                 raise InputError(f"must be >= 1, got {getattr(self, name)}", key=name)
+        if not self.sources or len(set(self.sources)) != len(self.sources):
+            raise UsageError(f"--sources needs distinct sources, got {list(self.sources)}")
+        for source in self.sources:
+            if source != "procedural":
+                check_source(source)
+
+    @property
+    def categories(self) -> tuple[str, ...]:
+        """The categories taken in turn: each source's, in the order of ``sources``."""
+        out: list[str] = []
+        for source in self.sources:
+            out.extend(CATEGORIES if source == "procedural" else SOURCES[source])
+        return tuple(out)
 
     def parameters(self) -> dict[str, Any]:
         """The JSON record of this configuration written into the index."""
@@ -72,7 +102,8 @@ class EvalSetConfig:
             "seed": self.seed,
             "points": self.n_points,
             "sampling": "fps",
-            "categories": list(CATEGORIES),
+            "sources": list(self.sources),
+            "categories": list(self.categories),
             "intrinsics": {
                 "width": k.width,
                 "height": k.height,
@@ -92,10 +123,18 @@ def object_split(seed: int, index: int) -> str:
     return "val" if int.from_bytes(digest[:8], "big") % 2 == 0 else "test"
 
 
-def object_category(seed: int, index: int) -> str:
-    """The category of object ``index``: the catalogue in turn from a seed-chosen start."""
-    start = int(np.random.default_rng([seed, 7919]).integers(len(CATEGORIES)))
-    return CATEGORIES[(start + index) % len(CATEGORIES)]
+def object_category(seed: int, index: int, categories: tuple[str, ...] = CATEGORIES) -> str:
+    """The category of object ``index``: ``categories`` in turn from a seed-chosen start."""
+    start = int(np.random.default_rng([seed, 7919]).integers(len(categories)))
+    return categories[(start + index) % len(categories)]
+
+
+def build_any(category: str, rng: np.random.Generator):
+    """An object of ``category``, this family's own or a MuJoCo model's, and whether it
+    hangs on a wall."""
+    if category in MUJOCO_OBJECTS:
+        return build_mujoco_object(category, rng), MUJOCO_OBJECTS[category].wall
+    return build_object(category, rng), category in WALL_MOUNTED
 
 
 @dataclass(frozen=True)
@@ -107,8 +146,8 @@ class _ObjectResult:
 
 
 def _make_object(config: EvalSetConfig, out_dir: Path, index: int, threads: int) -> _ObjectResult:
-    category = object_category(config.seed, index)
-    obj = build_object(category, np.random.default_rng([config.seed, index, 0]))
+    category = object_category(config.seed, index, config.categories)
+    obj, wall = build_any(category, np.random.default_rng([config.seed, index, 0]))
     split = object_split(config.seed, index)
     stats = empty_split()
     stats["objects"] = 1
@@ -121,7 +160,7 @@ def _make_object(config: EvalSetConfig, out_dir: Path, index: int, threads: int)
         scene = render_eval_view(
             obj,
             rng,
-            wall=category in WALL_MOUNTED,
+            wall=wall,
             sensor=config.sensor,
             n_points=config.n_points,
             threads=threads,
