@@ -20,10 +20,14 @@ fixes: the label conventions of the spec (each part's class, its canonical NPCS 
 joint, checked at build time by :class:`.assembly.Assembly`), the articulated-object data
 type, the ray-casting renderer and the scene writer.
 
+Objects made by others join with ``--sources kitchen,robosuite,metaworld``: the articulated
+MuJoCo models those optional packages ship, labelled body by body
+(:mod:`.mujoco_objects`; only their asset files are read, see ``docs/evalsets.md``).
+
 Make a dataset (split folders and ``index.json``, the layout of ``yoeo-robot synth``)::
 
     python -m yoeo_robot.evalsets --out DIR --objects N --views V --seed S \\
-        [--points 16384] [--workers 1] [--json]
+        [--points 16384] [--workers 1] [--sources procedural] [--json]
 
 then measure: ``yoeo-robot eval --data DIR/test --json``. See ``docs/evalsets.md``.
 """
@@ -46,6 +50,8 @@ _EXPORTS = {
     "apply_stereo": "sensor",
     "render_eval_view": "views",
     "EvalSetConfig": "dataset",
+    "MUJOCO_CATEGORIES": "mujoco_objects",
+    "build_mujoco_object": "mujoco_objects",
     "generate_evalset": "dataset",
 }
 
