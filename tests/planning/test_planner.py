@@ -288,3 +288,43 @@ def test_the_back_off_and_retreat_keep_clear_of_the_moved_part(robot, monkeypatc
     with pytest.raises(SafetyRefusal) as info:
         _plan(robot, "drawer", "drawer")
     assert "moved slider_drawer box" in str(info.value)
+
+
+def test_a_retreat_through_the_moved_part_lifts_the_tool_first(robot, monkeypatch):
+    """When the joint move home from the back-off would enter the moved part's box, the
+    planner lifts the tool straight up first and goes home from there."""
+    import yoeo_robot.planning.planner as planner_module
+    from yoeo_robot.planning.collision import ObjectBox
+    from yoeo_robot.planning.errors import CollisionRefusal
+
+    plain = _plan(robot, "drawer", "drawer")
+    back_off_end = next(s for s in plain.segments if s.name == "back_off").trajectory.q[-1]
+    far = np.eye(4)
+    far[:3, 3] = 5.0  # out of everything's way: the fake check below decides
+    box = ObjectBox(far, np.array([0.01, 0.01, 0.01]))
+    monkeypatch.setattr(
+        planner_module, "moved_part_boxes", lambda *a: [("moved slider_drawer box", box)]
+    )
+    real_check = planner_module.check_trajectory
+
+    def check(robot_, trajectory, **kwargs):
+        # the moved box stands in the way of the straight retreat from the back-off only
+        plain_retreat = np.allclose(trajectory.q[0], back_off_end) and np.allclose(
+            trajectory.q[-1], robot.home_q
+        )
+        if kwargs.get("obstacle_name", "").startswith("moved") and plain_retreat:
+            raise CollisionRefusal(
+                "in the way", link="fingers", time_s=0.0, obstacle=kwargs["obstacle_name"]
+            )
+        return real_check(robot_, trajectory, **kwargs)
+
+    monkeypatch.setattr(planner_module, "check_trajectory", check)
+    plan = _plan(robot, "drawer", "drawer")
+    names = [s.name for s in plan.segments]
+    assert names[-2:] == ["lift", "retreat"]
+    lift = plan.segments[-2].trajectory
+    np.testing.assert_allclose(lift.q[0], back_off_end, atol=1e-9)
+    rise = robot.fk(lift.q[-1])[:3, 3] - robot.fk(lift.q[0])[:3, 3]
+    np.testing.assert_allclose(rise, [0.0, 0.0, planner_module.LIFT_M], atol=2e-3)
+    np.testing.assert_allclose(plan.segments[-1].trajectory.q[0], lift.q[-1], atol=1e-9)
+    np.testing.assert_allclose(plan.segments[-1].trajectory.q[-1], robot.home_q, atol=1e-9)

@@ -343,3 +343,25 @@ def test_every_procedural_category_builds_and_rests():
 
     for category in CATEGORIES:
         test_procedural_objects_build_and_rest(category)
+
+
+def test_settling_lets_gravity_close_a_lid_left_ajar_and_tells_the_scene():
+    """Before the camera's view the world runs with the arm holding: a lid left ajar falls
+    shut, and the scene's object takes the state the lid came to rest at."""
+    from types import SimpleNamespace
+
+    from yoeo_robot.run.physical import settle
+
+    placed = _place(_lidded_box(), 0.72)
+    placed.obj.set_joint_state(0, 0.5)
+    world = PhysicsWorld.build(placed=placed, table=TableSpec())
+    scene = SimpleNamespace(placed=placed, states=np.asarray(placed.obj.joint_states, float))
+    moved = settle(world, scene, duration_s=1.5)
+    assert moved[0] < -0.3  # it fell most of the way
+    assert world.object_joint(0) < 0.2
+    # (clipped to its limits: resting on the box the lid reads a hair below 0)
+    assert placed.obj.joint_states[0] == pytest.approx(world.object_joint(0), abs=2e-3)
+    np.testing.assert_allclose(scene.states, placed.obj.joint_states)
+    # a part resting where it is stays
+    again = settle(world, scene, duration_s=0.5)
+    assert abs(again[0]) < 0.02

@@ -23,7 +23,7 @@ if TYPE_CHECKING:
     from yoeo_robot.run.resources import RunResources
     from yoeo_robot.run.stages import SimScene
 
-__all__ = ["PhysicalRun", "aimed_part", "open_physical_run"]
+__all__ = ["SETTLE_S", "PhysicalRun", "aimed_part", "open_physical_run", "settle"]
 
 MOMENTS = ("before grasp", "at grasp", "end")
 """The moments a physics run's picture shows."""
@@ -150,7 +150,8 @@ class PhysicalRun:
 
 def open_physical_run(res: RunResources, scene: SimScene, q_start: np.ndarray) -> PhysicalRun:
     """Build the physics world of ``scene`` with the arm at ``q_start`` [rad] (the fingers in
-    the task's pre-shape, when it has one) and connect the physics arm on it, with the run's
+    the task's pre-shape, when it has one), let it settle (:func:`settle`: ``scene``'s joint
+    values become those the parts rest at) and connect the physics arm on it, with the run's
     driver sections (safety, control, gripper)."""
     from yoeo_robot.drivers.physics import PhysicsDriverConfig, open_physics_driver
     from yoeo_robot.sim.physics import PhysicsWorld
@@ -175,9 +176,31 @@ def open_physical_run(res: RunResources, scene: SimScene, q_start: np.ndarray) -
         control=source.control,
         gripper=source.gripper,
     )
+    settle(world, scene)
     arm = open_physics_driver(world, config, fk=res.robot.fk, home_q=res.robot.home_q)
     arm.connect()
     return PhysicalRun(world, arm, scene, world.object_joints())
+
+
+SETTLE_S = 1.0
+"""How long the physics world runs, the arm holding still, before the camera's view: a part
+that gravity moves (a bucket handle standing up falls onto the rim, a lid left ajar closes)
+comes to rest first [s]."""
+
+
+def settle(world: Any, scene: SimScene, duration_s: float = SETTLE_S) -> np.ndarray:
+    """Run ``world`` for ``duration_s`` with the arm holding, then give the scene's object
+    the joint values its parts came to rest at (the capture renders those, and the checks
+    start from them); returns how far each part moved [m or rad]."""
+    before = world.object_joints()
+    world.hold_arm()
+    world.step(duration_s)
+    after = world.object_joints()
+    obj = scene.placed.obj
+    for k, value in enumerate(after):
+        obj.set_joint_state(k, float(value), clip=True)
+    scene.states[:] = np.asarray(obj.joint_states, dtype=float)
+    return after - before
 
 
 def aimed_part(target_class: str, placed: Any, plan: TaskPlan, fk: Any) -> int | None:
