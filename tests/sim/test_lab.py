@@ -211,3 +211,68 @@ def test_depth_views_use_the_true_camera_and_report_the_nominal(board):
     ratio = frame.depth_m[valid] / frame.depth_clean_m[valid]
     assert np.median(ratio) == pytest.approx(lab.lab.depth_scale, rel=1e-6)
     assert abs(lab.lab.depth_scale - 1.0) > 1e-4
+
+
+def test_a_view_deprojected_with_the_true_intrinsics_is_the_true_cloud():
+    """Given the TRUE intrinsics (as a calibration that solved them gives), the cloud lands
+    where the object is; with the nominal ones it is off by the focal error."""
+    from yoeo_robot.sim.world import place_object, render_object_view
+    from yoeo_robot.synth.noise import DepthNoise
+
+    spec = LabErrorSpec.zero().model_copy(update={"focal_percent": 5.0})  # fx +5.5 %, fy -3.4 %
+    lab = default_world(1, lab=spec)
+    assert lab.true_depth_intrinsics != lab.depth_intrinsics
+    placed = place_object(default_world(1), "cabinet", np.random.default_rng(2))
+    exact, _ = render_object_view(
+        default_world(1), placed, np.random.default_rng(3), n_points=4096, noise=DepthNoise.none()
+    )
+    views = {}
+    for name, K in (("nominal", None), ("true", lab.true_depth_intrinsics)):
+        scene, frame = render_object_view(
+            lab,
+            placed,
+            np.random.default_rng(3),
+            n_points=4096,
+            noise=DepthNoise.none(),
+            depth_intrinsics=K,
+        )
+        assert frame.intrinsics == (lab.depth_intrinsics if K is None else K)
+        views[name] = scene
+
+    def spread(scene):  # the object's lateral extent in the camera frame [m]
+        obj = scene.points[scene.object_mask] if scene.object_mask is not None else None
+        assert obj is not None and len(obj) > 100
+        return np.quantile(obj[:, :2], 0.98, axis=0) - np.quantile(obj[:, :2], 0.02, axis=0)
+
+    truth = spread(exact)
+    off_true = np.max(np.abs(spread(views["true"]) / truth - 1.0))
+    off_nominal = np.max(np.abs(spread(views["nominal"]) / truth - 1.0))
+    # (4096 random pixels: the 2-98 % span itself scatters by about half a percent)
+    assert off_true < 0.01 and off_nominal > 0.025
+    assert off_true < off_nominal / 2
+
+
+def test_a_run_deprojects_with_the_calibrations_solved_intrinsics():
+    from types import SimpleNamespace
+
+    from yoeo_robot.calibration.result import UsedIntrinsics
+    from yoeo_robot.camera import aligned_depth_intrinsics
+    from yoeo_robot.run.stages import solved_depth_intrinsics
+
+    world = default_world(3, lab=LabErrorSpec())
+    solved = world.true_intrinsics
+    res = SimpleNamespace(calibration=SimpleNamespace(intrinsics=UsedIntrinsics(solved, "solved")))
+    depth = solved_depth_intrinsics(res, world)
+    assert depth == aligned_depth_intrinsics(
+        solved, world.intrinsics.width // world.depth_intrinsics.width
+    )
+    assert (depth.width, depth.height) == (
+        world.depth_intrinsics.width,
+        world.depth_intrinsics.height,
+    )
+    nominal = SimpleNamespace(
+        calibration=SimpleNamespace(intrinsics=UsedIntrinsics(solved, "nominal"))
+    )
+    assert solved_depth_intrinsics(nominal, world) is None
+    older = SimpleNamespace(calibration=SimpleNamespace(intrinsics=None))  # a file without it
+    assert solved_depth_intrinsics(older, world) is None

@@ -171,11 +171,13 @@ def render_sim_capture(
     n_points: int | None = None,
     threads: int = 0,
     distractors: Sequence = (),
+    depth_intrinsics: Any = None,
 ) -> Capture:
     """The tripod camera's view of a scene from :func:`make_sim_scene`.
 
     ``distractors``: more meshes in the view (base frame; unlabelled), e.g. the physics
-    world's arm where it stands.
+    world's arm where it stands. ``depth_intrinsics``: what the cloud is deprojected with
+    instead of the world's nominal ones (the calibration's solved intrinsics).
 
     The cloud is the whole view (table and object, camera frame [m]): every valid depth
     pixel, or ``n_points`` of them drawn at random; the capture carries its labels
@@ -195,6 +197,7 @@ def render_sim_capture(
         sampling="random",
         threads=threads,
         distractors=distractors,
+        depth_intrinsics=depth_intrinsics,
     )
     K = frame.intrinsics.matrix
     size = (frame.intrinsics.width, frame.intrinsics.height)

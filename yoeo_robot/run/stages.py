@@ -168,6 +168,7 @@ def capture_view(
             scene.target_class,
             n_points=config.sim.points,
             distractors=arm_meshes,
+            depth_intrinsics=solved_depth_intrinsics(res, scene.world),
         )
     if spec.kind == "file":
         from yoeo_robot.capture.file import capture_from_file
@@ -176,6 +177,25 @@ def capture_view(
     from yoeo_robot.capture.live import capture_realsense
 
     return capture_realsense(spec.argument)
+
+
+def solved_depth_intrinsics(res: RunResources, world: Any) -> Any:
+    """The aligned depth's intrinsics from the calibration's solved colour intrinsics (the
+    depth image is registered to the colour camera, so it shares its model at its own
+    resolution), when the calibration solved them for this camera; else None (the
+    camera's nominal ones)."""
+    from yoeo_robot.camera import aligned_depth_intrinsics
+
+    used = getattr(res.calibration, "intrinsics", None)
+    if used is None or used.source != "solved":
+        return None
+    colour = used.intrinsics
+    nominal = world.intrinsics
+    if (colour.width, colour.height) != (nominal.width, nominal.height):
+        return None
+    depth = world.depth_intrinsics
+    factor = colour.width // depth.width
+    return aligned_depth_intrinsics(colour, factor)
 
 
 def check_camera(capture: Capture, res: RunResources) -> None:

@@ -425,6 +425,7 @@ def render_object_view(
     sampling: str = "fps",
     distractors: Sequence = (),
     threads: int = 0,
+    depth_intrinsics: CameraIntrinsics | None = None,
 ) -> tuple[Scene, RGBDFrame]:
     """What the tripod camera sees of the table and ``placed``: the labelled cloud (camera
     frame, :class:`~yoeo_robot.scene.Scene`) and the depth/colour frame.
@@ -437,6 +438,9 @@ def render_object_view(
     ``crop_margin_m`` None the cloud holds the whole view (table included, as a segmentation
     stage sees it); a number crops to the object's box grown by that margin [m] (labels
     used, so only for training-style data). ``distractors`` are extra meshes (base frame).
+    ``depth_intrinsics`` replaces the nominal ones the frame reports and the cloud is
+    deprojected with (a run whose calibration solved the colour intrinsics deprojects the
+    aligned depth with those).
     Scene meta holds ``world_T_camera`` = ``base_T_camera`` and ``world_T_object`` =
     ``base_T_object`` (the world frame is the base frame).
     """
@@ -453,11 +457,16 @@ def render_object_view(
         distractors=[world.table.mesh(), *distractors],
         threads=threads,
     )
-    if world.lab.depth_intrinsics is not None or world.lab.depth_scale != 1.0:
+    reported = world.depth_intrinsics if depth_intrinsics is None else depth_intrinsics
+    if (
+        world.lab.depth_intrinsics is not None
+        or world.lab.depth_scale != 1.0
+        or depth_intrinsics is not None
+    ):
         frame = replace(
             frame,
             depth_m=(frame.depth_m * world.lab.depth_scale).astype(frame.depth_m.dtype),
-            intrinsics=world.depth_intrinsics,
+            intrinsics=reported,
         )
     scene = frame_to_scene(
         frame,
