@@ -31,6 +31,15 @@ safety:
   braking_lag_ms: 60               # reaction time used by the braking envelope
   rest_speed_deg_s: 0.5            # after a stop, read the arm until every joint is slower ...
   rest_timeout_s: 1.0              # ... for at most this long; still moving: exit 6
+  # Joint torque limit per joint [N m], checked every cycle against GetAngularForce (each
+  # actuator's measured torque, gravity load included); over it the arm is stopped (exit 5,
+  # reason torque). null: off, and it stays off until set. No figures are shipped: Kinova's
+  # actuator ratings are not confirmed here. To set it, read the torques in the task's
+  # poses (`yoeo-robot arm status --json`: extra.torque_nm; gravity alone is largest on
+  # joints 2 and 3 with the arm stretched out) and give six values above them and below
+  # the actuators' ratings (the physics model uses 30.5 N m for joints 1-3 and 6.8 N m for
+  # 4-6, its limit 90 % of that). On, it costs one more SDK call per 10 ms cycle.
+  max_torque_nm: null
 
 control:
   kp_per_s: 6.0

@@ -91,7 +91,28 @@ class Emulator:
         self.lib.EmuReceivedCount.restype = ctypes.c_long
         self.lib.EmuEraseCount.restype = ctypes.c_long
         self.lib.EmuGetPoint.argtypes = [ctypes.c_long, ctypes.c_void_p]
+        self.lib.EmuBlockJoint.argtypes = [ctypes.c_int, ctypes.c_float]
+        self.lib.EmuLagDeg.argtypes = [ctypes.c_int]
+        self.lib.EmuLagDeg.restype = ctypes.c_float
+        self.lib.EmuForceReads.restype = ctypes.c_long
         self.lib.EmuReset()
+
+    def set_torque(self, torque_nm) -> None:
+        """The load each actuator reports through GetAngularForce [N m] (up to 7 values)."""
+        values = [float(v) for v in torque_nm]
+        self.lib.EmuSetTorque((ctypes.c_float * len(values))(*values), len(values))
+
+    def block_joint(self, joint: int, stiffness_nm_per_deg: float) -> None:
+        """Block ``joint`` (1-based) where it is: its torque then grows by
+        ``stiffness_nm_per_deg`` per degree of commanded motion it cannot make."""
+        self.lib.EmuBlockJoint(joint, stiffness_nm_per_deg)
+
+    def unblock_joint(self, joint: int) -> None:
+        self.lib.EmuBlockJoint(joint, 0.0)
+
+    def lag_deg(self, joint: int) -> float:
+        """Commanded motion a blocked ``joint`` (1-based) could not make [deg]."""
+        return float(self.lib.EmuLagDeg(joint))
 
     def call_log(self) -> list[str]:
         buf = ctypes.create_string_buffer(65536)

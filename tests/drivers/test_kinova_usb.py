@@ -275,3 +275,74 @@ def test_firmware_home(emulator, emulator_library):
         assert arm.home() is None
         assert "MoveHome" in emulator.call_log()
         assert np.allclose(np.rad2deg(arm.joint_positions()), HOME_DEG, atol=0.01)
+
+
+# ---------------------------------------------------------------------------- joint torques
+TORQUE_LIMIT_NM = [20.0, 20.0, 20.0, 5.0, 5.0, 5.0]
+# what a j2n6s300 might carry at rest: gravity on the shoulder and elbow, little on the wrist
+LOAD_NM = [0.25, -12.5, 6.75, 0.5, -0.25, 0.125]
+
+
+def _torque_arm(library, limit=TORQUE_LIMIT_NM):
+    return _arm(library, safety={"watchdog_ms": 500.0, "max_torque_nm": limit})
+
+
+def test_joint_torques_arrive_per_joint_in_newton_metres(emulator, emulator_library):
+    emulator.set_torque([*LOAD_NM, 9.0])  # a 7th actuator value the 6-joint arm ignores
+    with _torque_arm(emulator_library) as arm:  # the limit is accepted for this backend
+        state = arm.read_state()
+        assert state.torque is not None and state.torque.shape == (6,)
+        np.testing.assert_array_equal(state.torque, LOAD_NM)  # N m as the SDK gives them
+        np.testing.assert_array_equal(arm.joint_torques(), LOAD_NM)
+        extra = arm.status().extra
+        assert extra["torque_nm"] == LOAD_NM and extra["torque_limit_nm"] == TORQUE_LIMIT_NM
+
+
+def test_without_the_limit_the_loop_skips_the_torque_call(emulator, emulator_library):
+    emulator.set_torque(LOAD_NM)
+    with _arm(emulator_library) as arm:
+        reads = emulator.lib.EmuForceReads()
+        assert arm.execute(move(arm, [2, 0, 0, 0, 0, 0])).status == "completed"
+        assert arm.read_state().torque is None
+        assert emulator.lib.EmuForceReads() == reads  # no GetAngularForce in the loop
+        np.testing.assert_array_equal(arm.joint_torques(), LOAD_NM)  # on demand it is there
+
+
+def test_torque_under_the_limit_completes(emulator, emulator_library):
+    emulator.set_torque(LOAD_NM)
+    with _torque_arm(emulator_library) as arm:
+        reads = emulator.lib.EmuForceReads()
+        log = arm.execute(move(arm, [3, -2, 2, 4, -4, 5]))
+        assert log.status == "completed"
+        assert emulator.lib.EmuForceReads() - reads >= len(log)  # read every cycle
+
+
+def test_a_blocked_joint_trips_the_torque_limit_and_the_arm_stops(emulator, emulator_library):
+    emulator.set_torque(LOAD_NM)
+    arm = _torque_arm(emulator_library)
+    arm.connect()
+    traj = move(arm, [0, 0, 0, 12, 0, 0])
+    # joint 4 meets an obstacle: 2 N m per degree it is pushed, so the 5 N m limit is
+    # reached about 2.25 deg into the move, well before the 5 deg tracking limit
+    emulator.block_joint(4, 2.0)
+    emulator.lib.EmuClearCallLog()
+    with pytest.raises(MotionFault) as info:
+        arm.execute(traj)
+    err = info.value
+    assert err.reason == "torque" and err.exit_code == 5
+    assert "joint 4 torque" in str(err) and "over its limit 5.00 N m" in str(err)
+    assert "arm stopped: at rest" in str(err) and err.stop_check["confirmed"] is True
+    # it stopped mid-trajectory, pushed 2.25-5 deg: the torque tripped, not the tracking
+    assert 10 < int((err.log.phase == 0).sum()) < len(traj)
+    assert 2.2 < emulator.lag_deg(4) < 5.0
+    # the stop sequence went out: a zero point, then the FIFO emptied
+    calls = [c for c in emulator.call_log() if not c.startswith("GetAngular")]
+    assert calls[-2:] == ["SendAdvanceTrajectory", "EraseAllTrajectories"]
+    last = emulator.point(emulator.lib.EmuReceivedCount() - 1)
+    assert not any(getattr(last.Position.Actuators, f"Actuator{j + 1}") for j in range(7))
+    assert emulator.lib.EmuFifoDepth() == 0
+    np.testing.assert_array_equal(emulator.true_velocity_deg_s(), np.zeros(6))
+    assert arm.fault is not None and "torque" in arm.fault
+    emulator.unblock_joint(4)
+    arm.clear_fault()
+    arm.close()

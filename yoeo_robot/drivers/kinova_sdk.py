@@ -10,7 +10,8 @@ success; C++ reference parameters are pointers at the ABI level, and
 each call so that a return code other than 1 raises
 :class:`~yoeo_robot.drivers.errors.KinovaApiError` naming the function and the code.
 Angles cross this boundary in degrees (and the SDK's GetAngularVelocity reports half the
-true joint speed: the x2 is applied by the backend, not here).
+true joint speed: the x2 is applied by the backend, not here); GetAngularForce reports each
+actuator's torque in N m (kinova-ros's ``getJointTorques`` reads it the same way).
 """
 
 from __future__ import annotations
@@ -189,6 +190,9 @@ FUNCTIONS: dict[str, list] = {
     "SetActiveDevice": [KinovaDevice],
     "GetAngularPosition": [POINTER(AngularPosition)],
     "GetAngularVelocity": [POINTER(AngularPosition)],
+    # actuator torques [N m] in Actuators (gravity load included; Kinova's
+    # GetAngularForceGravityFree would subtract its gravity model: not used, see kinova_usb)
+    "GetAngularForce": [POINTER(AngularPosition)],
     "GetAngularCommand": [POINTER(AngularPosition)],
     "GetGlobalTrajectoryInfo": [POINTER(TrajectoryFIFO)],
     "SetAngularControl": [],
@@ -282,7 +286,9 @@ class KinovaSdk:
         return [array[i] for i in range(max(0, min(count, MAX_KINOVA_DEVICE)))]
 
     def angular(self, name: str) -> AngularPosition:
-        """GetAngularPosition / GetAngularVelocity / GetAngularCommand."""
+        """GetAngularPosition [deg] / GetAngularVelocity [deg/s, half the true speed] /
+        GetAngularForce [N m] / GetAngularCommand [deg]: one value per actuator in
+        ``Actuators`` (and the fingers' in ``Fingers`` for position and command)."""
         out = AngularPosition()
         self.call(name, byref(out))
         return out

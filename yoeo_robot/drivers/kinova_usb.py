@@ -5,9 +5,20 @@ SetAngularControl, EraseAllTrajectories (and InitFingers if configured). Motion:
 ANGULAR_VELOCITY point per 10 ms cycle through SendAdvanceTrajectory (degrees per second at
 this boundary, radians everywhere else). Feedback: GetAngularPosition and
 GetAngularVelocity, the latter multiplied by 2 because the firmware reports half the true
-joint speed. Stop: a zero-velocity point, then EraseAllTrajectories (with a full FIFO the
-queue is erased first to make room for the zero point). Close: StopControlAPI,
-CloseAPI. Every return code is checked and raised as a typed error.
+joint speed, and, while the joint-torque limit is on, GetAngularForce. Stop: a zero-velocity
+point, then EraseAllTrajectories (with a full FIFO the queue is erased first to make room
+for the zero point). Close: StopControlAPI, CloseAPI. Every return code is checked and
+raised as a typed error.
+
+Joint torques: ``JointState.torque`` is GetAngularForce, each actuator's measured torque
+[N m] with the gravity load in it, and ``safety.max_torque_nm`` is checked against it. Not
+GetAngularForceGravityFree (the same minus the firmware's gravity model), because what
+strains an actuator and its gearbox is the total torque; because the physics backend
+reports the same total (``PhysicsWorld.arm_torque``), so one limit means the same on the
+simulated and the real arm; and because the total does not depend on the firmware's
+gravity and payload parameters being set right. The price: the limit must leave room for
+the gravity load in the task's poses (largest on joints 2 and 3 with the arm stretched
+out); ``arm status`` shows the torques (``extra.torque_nm``) to choose it from.
 """
 
 from __future__ import annotations
@@ -62,6 +73,7 @@ class KinovaUsbArm(ArmDriver):
     """Kinova Gen2 on USB; see the module docstring."""
 
     backend_name = "kinova_usb"
+    reports_torque = True  # GetAngularForce; read in the loop only while the limit is on
 
     def __init__(
         self,
@@ -149,16 +161,32 @@ class KinovaUsbArm(ArmDriver):
     # ------------------------------------------------------------------ primitives
     def _read_state(self) -> JointState:
         n = self.n_joints
+        # The torque is one more SDK call, one more request and answer over USB to the arm's
+        # base, in every 10 ms cycle. Its latency is not published and was not measured on
+        # a real arm here; if the three reads make the loop late, the log's lateness shows
+        # it and the stall checks stop the arm. Only the torque limit reads the torque in
+        # the loop, so with the limit off the call is skipped.
+        read_torque = self.limits.max_torque_nm is not None
         with self._io:
             sdk = self._require_sdk()
             position = sdk.angular("GetAngularPosition")
             velocity = sdk.angular("GetAngularVelocity")
+            force = sdk.angular("GetAngularForce") if read_torque else None
             self._seq += 1
             seq = self._seq
         q = np.deg2rad(np.array(angular_values(position.Actuators, n)))
         qd = VELOCITY_REPORT_FACTOR * np.deg2rad(np.array(angular_values(velocity.Actuators, n)))
         fingers = np.array(fingers_values(position.Fingers)) / self.config.finger_max
-        return JointState(t=self.clock.now(), q=q, qd=qd, seq=seq, fingers=fingers)
+        torque = None if force is None else np.array(angular_values(force.Actuators, n))
+        return JointState(t=self.clock.now(), q=q, qd=qd, seq=seq, fingers=fingers, torque=torque)
+
+    def joint_torques(self) -> np.ndarray:
+        """Actuator torque per joint now (n,) [N m]: GetAngularForce, gravity load included
+        (read on demand, whether the torque limit is on or not)."""
+        self._require_connected()
+        with self._io:
+            force = self._require_sdk().angular("GetAngularForce")
+        return np.array(angular_values(force.Actuators, self.n_joints))
 
     def _send_velocity(self, qd: np.ndarray) -> np.ndarray:
         qd_deg = np.rad2deg(np.asarray(qd, float))
@@ -239,9 +267,13 @@ class KinovaUsbArm(ArmDriver):
     def _backend_status(self) -> dict[str, Any]:
         with self._io:
             fifo = self._require_sdk().fifo()
+            torque = self.joint_torques()
+        limit = self.limits.max_torque_nm
         return {
             "serial": self.serial,
             "fifo_depth": int(fifo.TrajectoryCount),
             "fifo_size": int(fifo.MaxSize),
             "fingers": N_FINGERS,
+            "torque_nm": np.round(torque, 3).tolist(),
+            "torque_limit_nm": None if limit is None else np.asarray(limit, float).tolist(),
         }

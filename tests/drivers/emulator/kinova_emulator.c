@@ -9,6 +9,15 @@
  * velocity), GetAngularVelocity reports half the true speed like the firmware, fingers
  * move toward position targets or at streamed finger speeds.
  *
+ * Joint torques (GetAngularForce, N m): each actuator reports a load the test sets
+ * (EmuSetTorque: gravity, a payload) plus, on a blocked joint (EmuBlockJoint), a spring
+ * torque that grows with the commanded motion the joint could not make: the joint stays
+ * where it was blocked (true speed 0) while the velocity it is commanded integrates into a
+ * lag, and the torque is load + stiffness * lag, the way a position servo on the integral of
+ * the velocity command strains against an obstacle. Not modelled: the torque of
+ * accelerating the links, friction, and what the firmware does with its set-point after a
+ * stop (the lag stays until the joint is unblocked).
+ *
  * Extra functions prefixed Emu* let the tests read and steer the emulated arm: received
  * points, FIFO depth, the call sequence, injected failures, a manual clock, struct sizes.
  *
@@ -83,6 +92,11 @@ static struct {
     float hold[7];
     int homing;
     float home[7];
+    float load_nm[7];          /* torque reported on every joint [N m] */
+    int blocked[7];            /* 1: the joint cannot move */
+    float stiffness_nm_deg[7]; /* blocked joint: torque per degree of lag [N m/deg] */
+    float lag_deg[7];          /* blocked joint: commanded motion not made [deg] */
+    long force_reads;
     TrajectoryPoint fifo[FIFO_SIZE];
     int head, count;
     long received, erased, sends_before_disconnect;
@@ -125,8 +139,15 @@ static int injected(const char *name) {
     return 0;
 }
 
+/* what the joint really does this tick: 0 on a blocked joint */
+static float true_speed(int i) { return emu.blocked[i] ? 0.0f : emu.qd[i]; }
+
 static void tick(void) {
     for (int i = 0; i < 7; i++) {
+        if (emu.blocked[i]) {
+            emu.lag_deg[i] += emu.qd[i] * (float)TICK_S;
+            continue;
+        }
         if (emu.homing) {
             float d = emu.home[i] - emu.q[i];
             float step = HOME_SPEED * (float)TICK_S;
@@ -244,7 +265,28 @@ void EmuSetAngles(const float *deg, int n) {
     for (int i = 0; i < n && i < 7; i++) emu.q[i] = deg[i];
 }
 void EmuGetTrueAngles(float *deg) { advance(); memcpy(deg, emu.q, sizeof emu.q); }
-void EmuGetTrueVelocity(float *deg_s) { advance(); memcpy(deg_s, emu.qd, sizeof emu.qd); }
+void EmuGetTrueVelocity(float *deg_s) {
+    advance();
+    for (int i = 0; i < 7; i++) deg_s[i] = true_speed(i);
+}
+void EmuSetTorque(const float *nm, int n) {
+    for (int i = 0; i < n && i < 7; i++) emu.load_nm[i] = nm[i];
+}
+/* actuator 1..7; stiffness > 0 blocks the joint where it is now, 0 frees it (the lag goes) */
+void EmuBlockJoint(int actuator, float stiffness_nm_per_deg) {
+    if (actuator < 1 || actuator > 7) return;
+    int i = actuator - 1;
+    advance();
+    emu.blocked[i] = stiffness_nm_per_deg > 0.0f;
+    emu.stiffness_nm_deg[i] = stiffness_nm_per_deg;
+    emu.lag_deg[i] = 0.0f;
+}
+float EmuLagDeg(int actuator) {
+    if (actuator < 1 || actuator > 7) return 0.0f;
+    advance();
+    return emu.lag_deg[actuator - 1];
+}
+long EmuForceReads(void) { return emu.force_reads; }
 void EmuSetFingerObject(float units) { emu.finger_object = units; }
 void EmuFailNext(const char *name, int code, int count) {
     strncpy(emu.fail_name, name, sizeof emu.fail_name - 1);
@@ -352,7 +394,19 @@ int GetAngularVelocity(AngularPosition *out) {
     if (code != NO_ERROR_KINOVA) return code;
     memset(out, 0, sizeof *out);
     /* the firmware reports half the true joint speed */
-    for (int i = 0; i < 7; i++) *joint(&out->Actuators, i) = 0.5f * emu.qd[i];
+    for (int i = 0; i < 7; i++) *joint(&out->Actuators, i) = 0.5f * true_speed(i);
+    return NO_ERROR_KINOVA;
+}
+
+int GetAngularForce(AngularPosition *out) {
+    int code = require_device("GetAngularForce");
+    if (code != NO_ERROR_KINOVA) return code;
+    memset(out, 0, sizeof *out);
+    for (int i = 0; i < 7; i++) {
+        float spring = emu.blocked[i] ? emu.stiffness_nm_deg[i] * emu.lag_deg[i] : 0.0f;
+        *joint(&out->Actuators, i) = emu.load_nm[i] + spring;
+    }
+    emu.force_reads++;
     return NO_ERROR_KINOVA;
 }
 
