@@ -209,3 +209,65 @@ def test_over_a_pseudo_terminal_with_the_serial_framing():
         emulator.stop()
         device_bus.shutdown()
         os.close(slave)
+
+
+# ---------------------------------------------------------------------------- joint torques
+TORQUE_LIMIT_NM = [20.0, 20.0, 20.0, 5.0, 5.0, 5.0]
+LOAD_NM = [0.25, -12.5, 6.75, 0.5, -0.25, 0.125]
+
+
+def _load(emulator, torque_nm=LOAD_NM):
+    for address, torque in zip(range(0x10, 0x16), torque_nm, strict=True):
+        emulator.set_torque(address, torque)
+
+
+def test_torques_come_with_the_extended_command(rig):
+    arm, emulator = rig(position_command=0x14, safety=dict(max_torque_nm=TORQUE_LIMIT_NM))
+    _load(emulator)
+    with arm:  # the limit is accepted with 0x14
+        state = arm.read_state()  # the 0x02 answers of the connect
+        assert state.torque is not None and state.torque.shape == (6,)
+        np.testing.assert_array_equal(state.torque, LOAD_NM)  # N m, per joint, unconverted
+        emulator.set_torque(0x11, -13.0)
+        log = arm.execute(move(arm, [0, 0, 0, 4, 0, 0]))  # under the limit: completes
+        assert log.status == "completed"
+        assert arm.read_state().torque[1] == -13.0  # the 0x15 answers carry it too
+        assert arm.status().extra["torque_nm"][1] == -13.0
+
+
+def test_a_torque_over_the_limit_stops_the_arm_mid_trajectory(rig):
+    arm, emulator = rig(position_command=0x14, safety=dict(max_torque_nm=TORQUE_LIMIT_NM))
+    _load(emulator)
+    with arm:
+        traj = move(arm, [0, 0, 0, 15, 0, 0])
+        goal_deg = np.rad2deg(traj.q[-1][3])
+        # joint 4 meets an obstacle 0.25 s into the move
+        timer = threading.Timer(0.25, emulator.set_torque, args=(0x13, 6.5))
+        timer.start()
+        with pytest.raises(MotionFault) as info:
+            arm.execute(traj)
+        timer.join()
+        err = info.value
+        assert err.reason == "torque" and err.exit_code == 5
+        assert "joint 4 torque 6.50 N m over its limit 5.00 N m" in str(err)
+        assert "arm stopped: at rest" in str(err) and err.stop_check["confirmed"] is True
+        assert abs(emulator.positions_deg()[3] - goal_deg) > 1.0  # stopped short of the goal
+        # the stop held every joint where it was measured
+        hold = [m for m in emulator.received if m.command == POSITION_COMMAND_ALL_VALUES][-6:]
+        assert [m.destination for m in hold] == list(range(0x10, 0x16))
+        assert np.allclose([m.floats[0] for m in hold], emulator.positions_deg(), atol=0.5)
+        emulator.set_torque(0x13, 0.5)
+        arm.clear_fault()
+
+
+def test_the_plain_command_reports_no_torque_and_refuses_the_limit(rig):
+    arm, emulator = rig()  # position_command 0x10: the 0x11 answers
+    _load(emulator)
+    with arm:
+        assert arm.read_state().torque is None
+        arm.execute(move(arm, [0, 0, 0, 2, 0, 0]))
+        assert arm.read_state().torque is None  # even though the emulator sends one
+    arm, _ = rig(safety=dict(max_torque_nm=TORQUE_LIMIT_NM))
+    with pytest.raises(ConfigError, match="only with position_command 0x14") as info:
+        arm.connect()
+    assert info.value.key == "safety.max_torque_nm" and not arm.is_connected

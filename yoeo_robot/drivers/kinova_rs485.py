@@ -13,6 +13,12 @@ keeps the bus load under ``max_bus_load`` (30 ms at 115200 baud); the base class
 100 Hz trajectory at that period. An actuator that does not answer within
 ``bus.reply_timeout_ms`` (plus the frames' wire time) is a :class:`LinkTimeout`; a NACK is an
 :class:`ActuatorNack`. The fingers are not on this channel.
+
+Joint torques: with ``position_command: 0x14`` every answer the driver reads carries the
+actuator's torque [N m] in its last float (0x15 to the command, 0x02 to a position query, as
+Kinova's RS-485 examples read them), so ``JointState.torque`` is filled in and
+``safety.max_torque_nm`` can be checked. The 0x11 answer to 0x10 is documented as position
+and current only: with 0x10 no torque is reported and the torque limit is refused.
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ from yoeo_robot.drivers.rs485 import (
     ALL_VALUES_3,
     NACK,
     POSITION_COMMAND,
+    POSITION_COMMAND_ALL_VALUES,
     POSITION_CURRENT,
     SEND_ACTUAL_POSITION,
     FrameError,
@@ -45,6 +52,7 @@ from yoeo_robot.drivers.rs485 import (
     frame_time_s,
 )
 from yoeo_robot.drivers.safety import BASE_CYCLE_S, SafetyLimits
+from yoeo_robot.errors import ConfigError
 
 __all__ = ["KinovaRs485Arm", "control_period_for"]
 
@@ -93,6 +101,9 @@ class KinovaRs485Arm(ArmDriver):
         self.control_period_s = control_period_for(
             config.bus.baudrate, len(self.addresses), len(self._replies), config.max_bus_load
         )
+        # the torque comes with 0x15 (and 0x02); not with 0x11 (see the module docstring)
+        self.reports_torque = self._command == POSITION_COMMAND_ALL_VALUES
+        self._torque_nm = np.zeros(self.n_joints)
         self._target_deg = np.zeros(self.n_joints)
         self._measured_deg = np.zeros(self.n_joints)
         self._speed_deg_s = np.zeros(self.n_joints)
@@ -181,6 +192,8 @@ class KinovaRs485Arm(ArmDriver):
             self._measured_deg[j] = reply.floats[1] + self._offset[j]
             if command == ALL_VALUES_1:
                 self._speed_deg_s[j] = reply.floats[2]
+            if command in (ALL_VALUES_1, SEND_ACTUAL_POSITION):
+                self._torque_nm[j] = reply.floats[3]
         if command != ALL_VALUES_1:
             dt = now - previous_t
             self._speed_deg_s = (
@@ -193,6 +206,18 @@ class KinovaRs485Arm(ArmDriver):
         self._fresh = True
 
     # ------------------------------------------------------------------ primitives
+    def connect(self) -> None:
+        if self.limits.max_torque_nm is not None and not self.reports_torque:
+            raise ConfigError(
+                f"the kinova_rs485 backend reports joint torques only with position_command "
+                f"0x14 (the 0x11 answer to 0x{self._command:02x} carries none), so the torque "
+                "limit cannot be checked",
+                path=getattr(self.config, "source", None) or "<driver config>",
+                field="safety.max_torque_nm",
+                hint="set position_command: 0x14, or remove safety.max_torque_nm (null: off)",
+            )
+        super().connect()
+
     def _arm_id(self) -> str | None:
         if self._given_bus is not None or self.config.bus.interface != "serial":
             return None  # an in-process bus: no other process can reach these actuators
@@ -244,6 +269,7 @@ class KinovaRs485Arm(ArmDriver):
                 q=np.deg2rad(self._measured_deg),
                 qd=np.deg2rad(self._speed_deg_s),
                 seq=self._seq,
+                torque=self._torque_nm.copy() if self.reports_torque else None,
             )
 
     def _send_targets(self, target_deg: np.ndarray) -> np.ndarray:
@@ -302,6 +328,7 @@ class KinovaRs485Arm(ArmDriver):
             "addresses": [f"0x{a:02x}" for a in self.addresses],
             "control_period_ms": round(self.control_period_s * 1000.0, 3),
             "position_command": f"0x{self._command:02x}",
+            "torque_nm": np.round(self._torque_nm, 3).tolist() if self.reports_torque else None,
             "unexpected_frames": self.unexpected_frames,
             "bus": dict(stats) if stats else {"interface": self.config.bus.interface},
         }

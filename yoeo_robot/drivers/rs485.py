@@ -19,8 +19,10 @@ Data layouts used here (Kinova's RS-485 protocol; the examples of its SDK):
 * 0x10 / 0x14 position command: float[0] = float[1] = target angle [deg]; uint[2] flags
   (1 asks 0x14 for the extended answer); uint[3] = 0.
 * 0x02, 0x11, 0x15 answers: float[0] current [A], float[1] position [deg], float[2] speed
-  [deg/s], float[3] torque [N m]. 0x16 and 0x17 carry PWM/encoder/accelerometer values and
-  the motor current/absolute position.
+  [deg/s], float[3] torque [N m]. Kinova's examples read 0x15 so (and its header calls 0x02
+  "position with current, speed and torque"); 0x11 is documented as position and current
+  only, so of 0x11 the driver uses the position alone. 0x16 and 0x17 carry
+  PWM/encoder/accelerometer values and the motor current/absolute position.
 * 0x3F ACK, 0x3E NACK: uint[0] the command they answer.
 """
 

@@ -8,6 +8,9 @@ target with a first-order response (time constant ~30 ms) under its speed limit,
 position command whose two angle copies differ, that jumps further than
 ``max_jump_deg`` from where the actuator is, or that arrives while it is in fault.
 
+Each answer carrying a state reports the actuator's current, position, speed and a torque
+the test sets (:meth:`ActuatorSetEmulator.set_torque`: a load, or an obstacle pushed on).
+
 Fault injection: :meth:`ActuatorSetEmulator.inject_fault`, :meth:`nack_next`,
 :meth:`silence`.
 """
@@ -42,7 +45,7 @@ DEFAULT_SPEED_DEG_S = (36.0, 36.0, 36.0, 48.0, 48.0, 48.0)
 
 
 class EmulatedActuator:
-    """One joint actuator: position [deg], speed [deg/s], target, fault flag."""
+    """One joint actuator: position [deg], speed [deg/s], target, torque [N m], fault flag."""
 
     def __init__(
         self, address: int, position_deg: float, max_speed_deg_s: float, time_constant_s: float
@@ -55,6 +58,7 @@ class EmulatedActuator:
         self.time_constant_s = float(time_constant_s)
         self.fault = False
         self.commands = 0
+        self.torque_nm = 0.0
 
     def advance(self, dt_s: float) -> None:
         """Integrate ``dt_s`` [s] in 1 ms steps toward the target."""
@@ -123,6 +127,11 @@ class ActuatorSetEmulator:
         with self._lock:
             (self._silent.add if silent else self._silent.discard)(address)
 
+    def set_torque(self, address: int, torque_nm: float) -> None:
+        """The torque ``address`` reports from now on [N m]."""
+        with self._lock:
+            self.actuators[address].torque_nm = float(torque_nm)
+
     def positions_deg(self) -> np.ndarray:
         with self._lock:
             self._advance()
@@ -145,7 +154,7 @@ class ActuatorSetEmulator:
             current_a=current,
             position_deg=actuator.position_deg,
             speed_deg_s=actuator.speed_deg_s,
-            torque_nm=0.0,
+            torque_nm=actuator.torque_nm,
         )
 
     def handle(self, message: Rs485Message) -> list[Rs485Message]:
