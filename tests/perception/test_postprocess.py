@@ -172,6 +172,35 @@ def test_a_drawers_depth_joins_the_body_its_front_stands_on(rng):
         assert abs(part.extents[2] - before.extents[2]) > 1e-3
 
 
+def test_a_panels_depth_is_read_from_its_face_only_for_the_face_side_classes(rng):
+    """A drawer's front seen alone (5 mm of depth noise along its normal) gives its half depth
+    as the face's distance from the centre; a lid's (not a face-side class: the
+    evaluation family's lids are thicker than the face shows) keeps the 0.99 quantile."""
+    assert PostprocessConfig().face_side_classes == ["hinge_door", "slider_drawer"]
+    scene = cabinet_view(rng)
+    points, sem, score, offsets, npcs = network_outputs(scene, rng)
+    drawer = sem == int(PartClass.slider_drawer)
+    normal = scene.part_R[scene.instance[drawer]][:, :, 2]
+    noise = rng.normal(0.0, 0.005, (int(drawer.sum()), 1)) * normal
+    points[drawer] += noise
+    offsets[drawer] -= noise
+    true_depth = float(scene.part_size[0, 2])
+
+    def depths(labels, config):
+        parts = run_postprocess(points, labels, score, offsets, npcs, config).parts
+        return [p.extents[2] for p in parts if p.class_id == labels[drawer][0]]
+
+    as_drawers = depths(sem, EXACT)
+    assert len(as_drawers) == 2 and np.allclose(as_drawers, true_depth, atol=0.005)
+    lids = np.where(drawer, int(PartClass.hinge_lid), sem)
+    as_lids = depths(lids, EXACT)
+    assert len(as_lids) == 2 and min(as_lids) > true_depth + 0.01  # the noise added
+    faced = EXACT.model_copy(update={"face_side_classes": ["hinge_lid"]})
+    assert np.allclose(depths(lids, faced), true_depth, atol=0.005)
+    with pytest.raises(ValueError, match="unknown part class"):
+        PostprocessConfig(face_side_classes=["lid"])
+
+
 def test_touching_drawers_become_two_parts_with_their_own_points(rng):
     scene = cabinet_view(rng)
     parts = parts_from_predictions(*network_outputs(scene, rng, offset_noise_m=0.01))

@@ -23,6 +23,7 @@ from yoeo_robot.parts import CLASS_IDS, CLASS_NAMES, SYMMETRY, PartEstimate
 __all__ = [
     "DRAWER_DEPTH_RATIO",
     "FACE_CLASSES",
+    "FACE_SIDE_CLASSES",
     "FIXED_HANDLES",
     "HANDLE_BEARING",
     "PANEL_CLASSES",
@@ -39,6 +40,12 @@ FACE_CLASSES = ("line_fixed_handle", "round_fixed_handle", "slider_button", "hin
 """The classes whose z axis is the outward normal of the face they stand on."""
 PANEL_CLASSES = ("hinge_door", "slider_drawer", "hinge_lid")
 """The classes whose z axis is the normal of their own main face."""
+FACE_SIDE_CLASSES = ("hinge_door", "slider_drawer")
+"""The panels whose z extent is read from the one face their points show (the post-
+processing's ``face_side_fraction``). Not lids: on the validation splits (one-face extent
+against the 0.99 quantile) the lids' mIoU rose 47.3 -> 55.3 % on ``synth_v1/val`` but fell
+39.4 -> 36.9 % on ``evalsets_v1/val`` (and 49.9 -> 35.7 % on ``evalsets_mujoco/val``): the
+lids there are thicker than the training family's, and a face alone does not show that."""
 SIDE_CLASSES = ("hinge_door",)
 """The classes whose outer face and hinge edge are read from the body and handles around
 them after the other fits (:mod:`.door_sides`)."""

@@ -28,6 +28,7 @@ from yoeo_robot.partfit.protocol import FitContext
 from yoeo_robot.partfit.registry import (
     DRAWER_DEPTH_RATIO,
     FACE_CLASSES,
+    FACE_SIDE_CLASSES,
     PANEL_CLASSES,
     SIDE_CLASSES,
     camera_fitters,
@@ -121,9 +122,14 @@ class PostprocessConfig(StrictModel):
         default=0.9,
         gt=0.5,
         le=1.0,
-        description="When this fraction of a panel's (panel_classes) inlier points lie on one "
-        "side of its centre along z, its half extent along z is their median distance (the "
+        description="When this fraction of a face_side_classes panel's inlier points lie on "
+        "one side of its centre along z, its half extent along z is their median distance (the "
         "face they show), not the extent_quantile; null: the quantile always.",
+    )
+    face_side_classes: list[str] = Field(
+        default_factory=lambda: list(FACE_SIDE_CLASSES),
+        description="The panel_classes whose z extent follows face_side_fraction; the others "
+        "take the extent_quantile ([] for none).",
     )
     face_classes: list[str] = Field(
         default_factory=lambda: list(FACE_CLASSES),
@@ -160,7 +166,14 @@ class PostprocessConfig(StrictModel):
     )
     seed: int = Field(default=0, description="Seed of the RANSAC sampling (deterministic).")
 
-    @field_validator("classes", "face_classes", "split_classes", "panel_classes", "side_classes")
+    @field_validator(
+        "classes",
+        "face_classes",
+        "split_classes",
+        "panel_classes",
+        "face_side_classes",
+        "side_classes",
+    )
     @classmethod
     def _known_classes(cls, value):
         unknown = sorted(set(value) - set(DEFAULT_CLASS_PARAMS))
@@ -320,7 +333,8 @@ def run_postprocess(
             continue
         in_box = (points[idx][fit.inlier_mask] - fit.t) @ fit.R
         name = CLASS_NAMES[int(cluster.class_id)]
-        one_sided = config.face_side_fraction if name in config.panel_classes else None
+        faced = name in config.panel_classes and name in config.face_side_classes
+        one_sided = config.face_side_fraction if faced else None
         half = box_half_extents(in_box, config.extent_quantile, one_sided)
         part = PartEstimate(
             class_id=cluster.class_id,
