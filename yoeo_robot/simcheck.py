@@ -29,7 +29,7 @@ task's commanded motion):
 class          grasp feature (tolerance)        motion      deviation         drive
 ============== ================================ =========== ================= ======
 slider_drawer  handle or front top edge (2 cm)  >= 0.18 m   lateral <= 2 cm   follow
-hinge_lid      free edge (3 cm)                 >= 45 deg   radial <= 2 cm    follow
+hinge_lid      handle or free edge (3 cm)       >= 45 deg   radial <= 2 cm    follow
 hinge_handle   apex (2 cm)                      >= 27 deg   radial <= 2 cm    follow
 hinge_door     handle or free edge (3 cm)       >= 40.5 deg radial <= 2 cm    follow
 slider_button  face centre, across (1 cm)       >= 2.7 mm   lateral <= 5 mm   press
@@ -95,7 +95,7 @@ BUTTON_PRESS_M = 0.003
 
 CRITERIA: dict[str, CheckCriteria] = {
     "slider_drawer": CheckCriteria("handle_or_front_edge", 0.02, 0.18, 0.02),
-    "hinge_lid": CheckCriteria("free_edge", 0.03, float(np.radians(45.0)), 0.02),
+    "hinge_lid": CheckCriteria("handle_or_free_edge", 0.03, float(np.radians(45.0)), 0.02),
     "hinge_handle": CheckCriteria("apex", 0.02, float(np.radians(27.0)), 0.02),
     # 3 cm as the lid's free edge: the fingers pinch a 1.5-7 cm thick door's edge or close
     # round a handle's bar; 2 cm radial as the lid: more and the hand leaves the door's arc

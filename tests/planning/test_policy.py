@@ -124,3 +124,44 @@ def test_a_lid_is_pinched_under_its_top_face_whatever_its_estimated_thickness():
         np.testing.assert_allclose(local, [0.0, lid.extents[1] / 2.0 - 0.012, -0.003], atol=1e-12)
         grasps.append(grasp)
     np.testing.assert_allclose(grasps[0], grasps[2], atol=1e-12)
+
+
+def test_a_lid_handle_on_its_top_or_front_edge_is_approached_from_that_face():
+    """hinge_lid: a handle on the lid's top is approached from above, one on its free edge
+    horizontally toward the hinge; a handle on the box's side is not the lid's."""
+    from yoeo_robot.parts import CLASS_IDS
+
+    task = load_task("hinge_lid", TASKS)
+    lid = example("hinge_lid").parts[0]
+    R, half = np.asarray(lid.R), np.asarray(lid.extents) / 2
+
+    def handle(local_centre, x_axis):
+        ex = np.asarray(x_axis, float)
+        z = R[:, 2] if abs(ex @ R[:, 2]) < 0.9 else R[:, 1]
+        Rh = np.column_stack([ex, np.cross(z, ex), z])
+        return dataclasses.replace(
+            lid,
+            class_id=CLASS_IDS["line_fixed_handle"],
+            score=0.9,
+            t=np.asarray(lid.t) + R @ np.asarray(local_centre, float),
+            R=Rh,
+            extents=np.array([0.1, 0.02, 0.025]),
+        )
+
+    on_top = handle([0.0, half[1] - 0.05, half[2] + 0.0125], R[:, 0])
+    poses = resolve_task_poses(task, [lid, on_top], 0)
+    assert poses.handle_index == 1
+    np.testing.assert_allclose(poses.grasp[:3, 2], -R[:, 2], atol=1e-9)  # straight down
+    # standing off the top by the face clearance
+    local = R.T @ (poses.grasp[:3, 3] - np.asarray(lid.t))
+    assert local[2] - half[2] == pytest.approx(task.handle.grasp.face_clearance_m)
+    on_edge = handle([0.0, half[1] + 0.0125, 0.0], R[:, 0])
+    poses = resolve_task_poses(task, [lid, on_edge], 0)
+    assert poses.handle_index == 1
+    np.testing.assert_allclose(poses.grasp[:3, 2], -R[:, 1], atol=1e-9)  # toward the hinge
+    # across the bar: the fingers close vertically
+    assert abs(abs(poses.grasp[:3, 0] @ R[:, 2]) - 1.0) < 1e-9
+    on_side = handle([half[0] + 0.0125, 0.0, -0.03], R[:, 1])
+    assert find_handle(task, [lid, on_side], 0) is None
+    # without a handle the free edge is pinched, as before
+    assert resolve_task_poses(task, [lid], 0).handle_index is None

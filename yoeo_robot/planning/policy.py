@@ -86,7 +86,8 @@ def choose_target(task: TaskSpec, parts: list[PartEstimate], index: int | None =
 
 
 def find_handle(task: TaskSpec, parts: list[PartEstimate], target_index: int) -> int | None:
-    """Index of the best handle on the target's +z face per ``task.handle``, or ``None``."""
+    """Index of the best handle on the target's +z face (or ``task.handle.faces``) per
+    ``task.handle``, or ``None``."""
     if task.handle is None:
         return None
     target = parts[target_index]
@@ -98,8 +99,18 @@ def find_handle(task: TaskSpec, parts: list[PartEstimate], target_index: int) ->
         if i == target_index or int(part.class_id) not in classes:
             continue
         local = R.T @ (np.asarray(part.t, dtype=float) - np.asarray(target.t, dtype=float))
-        near_face = abs(local[2] - half[2]) <= task.handle.max_face_distance_m
-        inside = np.all(np.abs(local[:2]) <= half[:2] + task.handle.face_margin_m)
+        if task.handle.faces is None:
+            near_face = abs(local[2] - half[2]) <= task.handle.max_face_distance_m
+            inside = np.all(np.abs(local[:2]) <= half[:2] + task.handle.face_margin_m)
+        else:
+            axis = int(np.argmax(np.abs(local) / np.maximum(half, 1e-6)))
+            sign = 1.0 if local[axis] >= 0 else -1.0
+            face = f"{'+' if sign > 0 else '-'}{'xyz'[axis]}"
+            others = [k for k in range(3) if k != axis]
+            near_face = face in task.handle.faces and (
+                abs(sign * local[axis] - half[axis]) <= task.handle.max_face_distance_m
+            )
+            inside = np.all(np.abs(local[others]) <= half[others] + task.handle.face_margin_m)
         if near_face and inside and (best is None or part.score > parts[best].score):
             best = i
     return best
@@ -111,7 +122,8 @@ def grasp_frame(
     """``base_T_tool`` (4,4) of a grasp.
 
     The point is in ``holder``'s box (the target when ``None``); approach and closing are in
-    the target's frame. Tool z = approach, tool x = closing made orthogonal to it.
+    the target's frame. Tool z = approach (``approach_from_face``: toward the target face the
+    holder stands on), tool x = closing made orthogonal to it.
     """
     holder = target if holder is None else holder
     R_t = np.asarray(target.R, dtype=float)
@@ -120,6 +132,8 @@ def grasp_frame(
     point = R_h @ (point + np.asarray(spec.offset_m)) + np.asarray(holder.t, dtype=float)
     z = R_t @ np.asarray(spec.approach)
     x = R_t @ np.asarray(spec.closing)
+    if spec.approach_from_face and holder is not target:
+        z = -_face_normal_nearest(target, np.asarray(holder.t, dtype=float))
     if spec.face_clearance_m is not None:
         point = point - _face_shortfall(target, point, z, spec.face_clearance_m) * z
     if spec.closing_across_bar and CLASS_NAMES[int(holder.class_id)] == "line_fixed_handle":
@@ -128,12 +142,28 @@ def grasp_frame(
             across /= np.linalg.norm(across)
             x = across if across @ x >= 0 else -across
     x = x - (x @ z) * z
+    if np.linalg.norm(x) < 1e-6:
+        # the closing axis runs along the approach (a handle on another face than the
+        # task's usual one): close along the target axis most across the approach
+        k = int(np.argmin(np.abs(R_t.T @ z)))
+        x = R_t[:, k] - (R_t[:, k] @ z) * z
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     T = np.eye(4)
     T[:3, :3] = np.column_stack([x, y, z])
     T[:3, 3] = point
     return T
+
+
+def _face_normal_nearest(target: PartEstimate, point: np.ndarray) -> np.ndarray:
+    """The outward normal (base frame) of the target box's face nearest ``point``, by the
+    point's offset from the centre in units of the half extents (a handle on a lid's top
+    or on its front edge)."""
+    R = np.asarray(target.R, dtype=float)
+    half = np.maximum(np.asarray(target.extents, dtype=float) / 2.0, 1e-6)
+    local = R.T @ (np.asarray(point, dtype=float) - np.asarray(target.t, dtype=float))
+    axis = int(np.argmax(np.abs(local) / half))
+    return R[:, axis] * (1.0 if local[axis] >= 0 else -1.0)
 
 
 def _face_shortfall(

@@ -64,6 +64,13 @@ class GraspSpec(StrictModel):
         default=False,
         description="for a line_fixed_handle: close across its bar (perpendicular to its x)",
     )
+    approach_from_face: bool = Field(
+        default=False,
+        description=(
+            "for a handle grasp: approach straight toward the target's face the handle stands"
+            " on (a lid's top or its front edge) instead of along ``approach``"
+        ),
+    )
     face_clearance_m: float | None = Field(
         default=None,
         ge=0.0,
@@ -104,13 +111,22 @@ class HandleSpec(StrictModel):
     """Grasp a handle on the target's outer face when one is detected there.
 
     A handle is a part of one of ``classes`` whose centre lies within
-    ``max_face_distance_m`` of the target's +z face plane and inside that face grown by
-    ``face_margin_m``; the highest-scoring such handle is used with ``grasp``.
+    ``max_face_distance_m`` of the target's +z face plane (or of one of ``faces``, nearest
+    it) and inside that face grown by ``face_margin_m``; the highest-scoring such handle is
+    used with ``grasp``.
     """
 
     classes: tuple[str, ...] = ("line_fixed_handle", "round_fixed_handle")
     max_face_distance_m: float = Field(default=0.06, gt=0.0, le=0.3)
     face_margin_m: float = Field(default=0.02, ge=0.0, le=0.2)
+    faces: tuple[Literal["+x", "-x", "+y", "-y", "+z", "-z"], ...] | None = Field(
+        default=None,
+        description=(
+            "the target's faces a handle may stand on (its centre nearest that face, within"
+            " max_face_distance_m of its plane and inside it grown by face_margin_m), e.g. a"
+            " lid's top and front edge; null: the +z face"
+        ),
+    )
     grasp: GraspSpec
 
     @field_validator("classes")
