@@ -3,8 +3,9 @@
 The board is drawn where the physics arm's tool truly is (its MuJoCo tool site, which
 carries the encoder offsets and link lengths), the images through the camera's true
 intrinsics; the calibration works from the encoder readings and the camera's reported
-(nominal) intrinsics, as a lab's does, solves the intrinsics from its board views, and is
-measured against the true camera pose.
+(nominal) intrinsics, as a lab's does, solves the intrinsics from its board views, refines
+the joint zero offsets and link lengths with the camera pose, and is measured against the
+true camera pose.
 """
 
 from __future__ import annotations
@@ -71,6 +72,25 @@ def test_physics_world_calibrates_against_the_truth_with_the_physics_arm(tmp_pat
         solved = getattr(loaded.intrinsics.intrinsics, key)
         assert abs(solved - getattr(true, key)) < abs(getattr(nominal, key) - getattr(true, key))
     assert report["intrinsics"]["fx"] == pytest.approx(loaded.intrinsics.intrinsics.fx)
+    # the joint zero offsets of joints 2-5 and the link lengths come out near the lab's, and
+    # with them the camera moves toward the truth the robot model's base frame sees
+    offsets = report["joint_offsets"]
+    assert offsets["source"] == "solved", offsets["note"]
+    lab = default_world(3, lab=LabErrorSpec()).lab
+    np.testing.assert_allclose(
+        offsets["offset_deg"], np.degrees(lab.encoder_offset_rad[1:5]), atol=0.02
+    )
+    np.testing.assert_allclose(
+        offsets["length_delta_mm"], lab.link_length_delta_m[2:6] * 1e3, atol=0.2
+    )
+    assert report["true_joint_offsets_deg"] == pytest.approx(
+        np.degrees(lab.encoder_offset_rad).tolist(), abs=1e-4
+    )
+    assert report["model_frame_error_mm"] < 0.6 * report["hand_eye_model_frame_error_mm"]
+    assert report["error_mm"] < report["hand_eye_error_mm"]
+    assert loaded.joint_offsets.solved and loaded.joint_offsets.offset_deg == tuple(
+        offsets["offset_deg"]
+    )
 
 
 def test_the_exact_physics_arm_calibrates_like_the_kinematic_world(tmp_path):

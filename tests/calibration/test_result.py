@@ -202,3 +202,67 @@ def test_a_calibration_file_without_the_intrinsics_block_loads(tmp_path: Path):
     loaded = load_calibration(path, expect_camera="123456")
     assert loaded.intrinsics is None
     assert loaded.camera.intrinsics == _calibration().camera.intrinsics
+
+
+def _solved_offsets():
+    from yoeo_robot.calibration.result import SolvedJointOffsets
+
+    return SolvedJointOffsets(
+        source="solved",
+        joints=(2, 3, 4, 5),
+        offset_deg=(-0.19634, -0.44823, 0.30217, 0.2672),
+        sd_deg=(0.0012, 0.0013, 0.00127, 0.00189),
+        length_joints=(3, 4, 5, 6),
+        length_delta_mm=(-1.455, -1.5004, -0.0716, 0.5876),
+        length_sd_mm=(0.0153, 0.0132, 0.0146, 0.0113),
+        prior_sd_deg=0.2,
+        length_prior_sd_mm=1.0,
+        reprojection_rms_px=0.04807,
+        hand_eye_rms_px=1.93903,
+        camera_change_mm=6.3834,
+        camera_change_deg=0.40205,
+        views=18,
+    )
+
+
+def test_the_joint_offsets_round_trip(tmp_path: Path):
+    from dataclasses import replace
+
+    import yaml
+
+    offsets = _solved_offsets()
+    path = write_calibration(replace(_calibration(), joint_offsets=offsets), tmp_path / "c.yaml")
+    block = yaml.safe_load(path.read_text())["joint_offsets"]
+    assert block["source"] == "solved" and block["joints"] == [2, 3, 4, 5]
+    assert block["offset_deg"][1] == -0.44823 and block["length_delta_mm"][3] == 0.5876
+    loaded = load_calibration(path)
+    assert loaded.joint_offsets == offsets
+    np.testing.assert_allclose(
+        np.degrees(loaded.joint_offsets.offsets_rad()), [0, *offsets.offset_deg, 0]
+    )
+    np.testing.assert_allclose(
+        loaded.joint_offsets.length_deltas_m() * 1e3, [0, 0, *offsets.length_delta_mm]
+    )
+    assert "j3 -0.448 +- 0.001" in offsets.describe()
+
+
+def test_a_file_without_the_joint_offsets_block_loads_and_a_bad_block_is_refused(tmp_path):
+    from dataclasses import replace
+
+    import yaml
+
+    path = write_calibration(_calibration(), tmp_path / "c.yaml")
+    data = yaml.safe_load(path.read_text())
+    del data["joint_offsets"]  # as files were written before the block
+    path.write_text(yaml.safe_dump(data))
+    loaded = load_calibration(path)
+    assert loaded.joint_offsets is None
+    refused = replace(_solved_offsets(), source="refused", offset_deg=(), sd_deg=())
+    path = write_calibration(replace(_calibration(), joint_offsets=refused), tmp_path / "r.yaml")
+    loaded = load_calibration(path)
+    assert loaded.joint_offsets.source == "refused"
+    assert not np.any(loaded.joint_offsets.offsets_rad())
+    text = path.read_text().replace("source: refused", "source: solved")
+    path.write_text(text)  # solved, but no offset per joint
+    with pytest.raises(ConfigError, match="one entry per joint"):
+        load_calibration(path)

@@ -3,7 +3,8 @@
 :func:`usable_samples` applies the bad-input rules (board seen in most views, at least 3
 usable samples); :func:`board_views` solves the colour intrinsics from those views
 (:mod:`yoeo_robot.calibration.intrinsics`) and fits the board poses with them;
-:func:`solve_samples` runs the hand-eye solve and builds the
+:func:`solve_samples` runs the hand-eye solve, refines the joint zero offsets with it
+(:mod:`yoeo_robot.calibration.joint_offsets`) and builds the
 :class:`~yoeo_robot.calibration.result.Calibration`; :func:`compare_methods` solves the same
 samples with every OpenCV method; :func:`check_calibration` measures how well an existing
 calibration predicts the board in new views.
@@ -25,7 +26,14 @@ from yoeo_robot.calibration.intrinsics import (
     refit_views,
     solve_intrinsics,
 )
-from yoeo_robot.calibration.result import Calibration, UsedIntrinsics
+from yoeo_robot.calibration.joint_offsets import (
+    DEFAULT_JOINT_OFFSETS_MODE,
+    JOINT_OFFSETS_MODES,
+    KinematicChain,
+    off_joint_offsets,
+    refine_joint_offsets,
+)
+from yoeo_robot.calibration.result import Calibration, SolvedJointOffsets, UsedIntrinsics
 from yoeo_robot.calibration.samples import CalibrationSample, SampleSet, utc_now
 from yoeo_robot.calibration.solve import (
     DEFAULT_METHOD,
@@ -45,6 +53,7 @@ __all__ = [
     "board_views",
     "check_calibration",
     "compare_methods",
+    "model_frame_truth",
     "solve_samples",
     "usable_samples",
 ]
@@ -117,6 +126,94 @@ def board_views(
     return [replace(s, detection=d) for s, d in zip(usable, refit, strict=True)], used
 
 
+def model_frame_truth(
+    truth_base_T_camera: np.ndarray,
+    robot,
+    encoder_offset_rad: np.ndarray,
+    link_length_delta_m: np.ndarray,
+) -> np.ndarray:
+    """The true camera pose in the base frame the robot model sees (simulation only).
+
+    Of a lab's kinematic errors, joint 1's zero offset and the length of joint 2's origin
+    (the shoulder height along the base z axis) turn and lift everything the arm does
+    exactly as a camera turned and lowered the other way would look: no calibration from
+    board views can tell them apart (:mod:`~yoeo_robot.calibration.joint_offsets`), and a
+    planner that uses the robot model needs the camera where that model's base frame sees
+    it, ``inv(G) base_T_camera`` with ``FK_true(q) = G FK_model(q)`` for those two errors.
+
+    ``encoder_offset_rad``, ``link_length_delta_m``: the lab's true errors per joint (6,),
+    the second's joint k entry being joint k's origin (a 7th, the tool frame's, is
+    ignored).
+    """
+    # joint 6's offset and the tool frame's length stay in the board mount, not the camera
+    offsets = np.zeros(robot.n_joints)
+    lengths = np.zeros(robot.n_joints)
+    offsets[0] = np.asarray(encoder_offset_rad, dtype=float)[0]
+    lengths[1] = np.asarray(link_length_delta_m, dtype=float)[1]
+    chain = KinematicChain(robot)
+    chain.set_lengths(lengths)
+    q = np.asarray(robot.home_q, dtype=float)
+    G = chain.fk(q, offsets) @ invert(robot.fk(q))
+    return invert(G) @ np.asarray(truth_base_T_camera, dtype=float)
+
+
+def _refined(
+    sample_set: SampleSet,
+    used: list[CalibrationSample],
+    intrinsics: UsedIntrinsics,
+    result: HandEyeResult,
+) -> tuple[SolvedJointOffsets, np.ndarray, np.ndarray]:
+    from yoeo_robot.planning.robot import load_robot
+
+    refinement = refine_joint_offsets(
+        [s.q_rad for s in used],
+        [s.detection for s in used],
+        sample_set.board,
+        intrinsics.intrinsics,
+        sample_set.camera.dist_coeffs,
+        load_robot(sample_set.robot),
+        result.base_T_camera,
+        result.tool_T_board,
+    )
+    return refinement.offsets, refinement.base_T_camera, refinement.tool_T_board
+
+
+def _simulation(
+    sample_set: SampleSet, base_T_camera: np.ndarray, hand_eye: HandEyeResult, refined: bool
+) -> dict | None:
+    truth = sample_set.truth_base_T_camera
+    if truth is None:
+        return None
+    error_mm, error_deg = pose_error(base_T_camera, truth)
+    out = {
+        "error_mm": round(error_mm, 4),
+        "error_deg": round(error_deg, 5),
+        "true_base_T_camera": np.round(truth, 10).tolist(),
+    }
+    if refined:
+        mm, deg = pose_error(hand_eye.base_T_camera, truth)
+        out["hand_eye_error_mm"], out["hand_eye_error_deg"] = round(mm, 4), round(deg, 5)
+    if sample_set.truth_encoder_offset_rad is not None:
+        from yoeo_robot.planning.robot import load_robot
+
+        offsets = np.asarray(sample_set.truth_encoder_offset_rad, dtype=float)
+        lengths = (
+            np.zeros(7)
+            if sample_set.truth_link_length_delta_m is None
+            else np.asarray(sample_set.truth_link_length_delta_m, dtype=float)
+        )
+        seen = model_frame_truth(truth, load_robot(sample_set.robot), offsets, lengths)
+        mm, deg = pose_error(base_T_camera, seen)
+        out["model_frame_error_mm"], out["model_frame_error_deg"] = round(mm, 4), round(deg, 5)
+        if refined:
+            mm, deg = pose_error(hand_eye.base_T_camera, seen)
+            out["hand_eye_model_frame_error_mm"] = round(mm, 4)
+            out["hand_eye_model_frame_error_deg"] = round(deg, 5)
+        out["true_joint_offsets_deg"] = np.round(np.degrees(offsets), 5).tolist()
+        out["true_link_length_delta_mm"] = np.round(lengths * 1e3, 4).tolist()
+    return out
+
+
 def solve_samples(
     sample_set: SampleSet,
     *,
@@ -124,12 +221,21 @@ def solve_samples(
     drop: int = 0,
     samples_dir: str | None = None,
     intrinsics: str = DEFAULT_INTRINSICS_MODE,
+    joint_offsets: str = DEFAULT_JOINT_OFFSETS_MODE,
 ) -> tuple[Calibration, HandEyeResult]:
     """Solve ``base_T_camera`` from the usable samples, their board poses fitted with the
-    ``intrinsics`` of :func:`board_views`, and build the calibration record (with the
-    error against the truth when the set carries one)."""
+    ``intrinsics`` of :func:`board_views`, refine it with the joint zero offsets and link
+    lengths (``joint_offsets``: ``solve``, or ``off`` for the plain hand-eye; the
+    hand-eye's when the refinement refuses, saying why) and build the calibration record
+    (with the error against the truth when the set carries one). The returned
+    :class:`HandEyeResult` is the hand-eye's (its residuals are the record's)."""
     if method not in METHODS:
         raise InputError(f"unknown method {method!r} (valid: {', '.join(METHODS)})", key="method")
+    if joint_offsets not in JOINT_OFFSETS_MODES:
+        raise InputError(
+            f"unknown joint_offsets {joint_offsets!r} (valid: {', '.join(JOINT_OFFSETS_MODES)})",
+            key="joint_offsets",
+        )
     usable, used = board_views(sample_set, intrinsics=intrinsics)
     result = solve_with_drops(
         [s.base_T_tool for s in usable],
@@ -138,16 +244,16 @@ def solve_samples(
         drop=drop,
         indices=[s.index for s in usable],
     )
-    simulation = None
-    if sample_set.truth_base_T_camera is not None:
-        error_mm, error_deg = pose_error(result.base_T_camera, sample_set.truth_base_T_camera)
-        simulation = {
-            "error_mm": round(error_mm, 4),
-            "error_deg": round(error_deg, 5),
-            "true_base_T_camera": np.round(sample_set.truth_base_T_camera, 10).tolist(),
-        }
+    base_T_camera, tool_T_board = result.base_T_camera, result.tool_T_board
+    if joint_offsets == "off":
+        offsets = off_joint_offsets()
+    else:
+        kept = {r.index for r in result.samples}
+        offsets, base_T_camera, tool_T_board = _refined(
+            sample_set, [s for s in usable if s.index in kept], used, result
+        )
     calibration = Calibration(
-        base_T_camera=result.base_T_camera,
+        base_T_camera=base_T_camera,
         camera=sample_set.camera,
         robot=sample_set.robot,
         robot_id=sample_set.robot_id,
@@ -157,7 +263,7 @@ def solve_samples(
         residual_mm=result.residual_mm,
         residual_deg=result.residual_deg,
         created_utc=utc_now(),
-        tool_T_board=result.tool_T_board,
+        tool_T_board=tool_T_board,
         sample_residuals=[s.to_dict() for s in result.samples],
         dropped=list(result.dropped),
         rejected=[
@@ -165,8 +271,9 @@ def solve_samples(
             for s in sample_set.rejected
         ],
         samples_dir=samples_dir,
-        simulation=simulation,
+        simulation=_simulation(sample_set, base_T_camera, result, offsets.solved),
         intrinsics=used,
+        joint_offsets=offsets,
     )
     return calibration, result
 
@@ -280,7 +387,8 @@ class CheckReport:
 
 def check_calibration(calibration: Calibration, sample_set: SampleSet) -> CheckReport:
     """Predict the board in each new view from the calibration (``base_T_camera`` and the
-    mount it found) and the arm's forward kinematics; compare with the detection.
+    mount it found) and the arm's forward kinematics (with the calibration's joint offsets
+    and link lengths, when it solved them); compare with the detection.
 
     Raises :class:`InputError` when the file holds no ``tool_T_board`` and
     :class:`TooFewSamples` when the board was found in no view.
@@ -309,12 +417,25 @@ def check_calibration(calibration: Calibration, sample_set: SampleSet) -> CheckR
             d if not d.ok else refit_views([d], sample_set.board, intrinsics, dist)[0]
             for d in detections
         ]
+    # with solved joint offsets and link lengths the mount goes with the refined FK
+    tool_pose = None
+    if calibration.joint_offsets is not None and calibration.joint_offsets.solved:
+        from yoeo_robot.planning.robot import load_robot
+
+        chain = KinematicChain(load_robot(sample_set.robot))
+        chain.set_lengths(calibration.joint_offsets.length_deltas_m(chain.n_joints))
+        offsets = calibration.joint_offsets.offsets_rad(chain.n_joints)
+
+        def tool_pose(q: np.ndarray) -> np.ndarray:
+            return chain.fk(q, offsets)
+
     views = []
     for s, d in zip(sample_set.samples, detections, strict=True):
         if not d.ok:
             views.append(ViewCheck(s.name, False, d.reason, None, None, None))
             continue
-        predicted = camera_T_base @ s.base_T_tool @ calibration.tool_T_board
+        base_T_tool = s.base_T_tool if tool_pose is None else tool_pose(s.q_rad)
+        predicted = camera_T_base @ base_T_tool @ calibration.tool_T_board
         mm, deg = pose_error(predicted, d.camera_T_board)
         pixels = project_points(K, dist, predicted, corners[d.ids])
         px = float(np.sqrt(np.mean(np.sum((pixels - d.corners_px) ** 2, axis=1))))

@@ -12,6 +12,12 @@ in simulation the error against the truth.
 (:class:`UsedIntrinsics`) the ones the board poses were computed with: solved from the
 calibration's own board views, or the reported (nominal) ones, with the reprojection RMS.
 Files written before that block existed load without it (``Calibration.intrinsics`` None).
+
+The optional ``joint_offsets`` block (:class:`SolvedJointOffsets`) holds the encoder zero
+offsets [deg] and the link length errors [mm] the calibration refined with the camera and
+the board mount (:mod:`yoeo_robot.calibration.joint_offsets`), their standard errors, the
+corners' reprojection RMS before and after, or why the refinement was refused or left off;
+files without it load with ``Calibration.joint_offsets`` None.
 """
 
 from __future__ import annotations
@@ -25,7 +31,7 @@ from typing import Any, Literal
 
 import numpy as np
 import yaml
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from yoeo_robot.camera import CameraInfo, CameraIntrinsics
 from yoeo_robot.config import StrictModel, load_yaml_model
@@ -40,6 +46,7 @@ __all__ = [
     "Calibration",
     "CalibrationRecord",
     "ReplacedCalibration",
+    "SolvedJointOffsets",
     "UsedIntrinsics",
     "arm_id",
     "check_arm_id",
@@ -127,6 +134,167 @@ class UsedIntrinsics:
         return head + (f"; {self.note}" if self.note else "")
 
 
+@dataclass(frozen=True)
+class SolvedJointOffsets:
+    """The encoder zero offsets and link lengths the calibration refined (or why not).
+
+    The arm's link ``k`` turns by ``q_k + offset_k`` when its encoder reads ``q_k``, and
+    joint ``k``'s URDF origin (the link from joint k-1 to joint k) is longer by its length
+    error along its own direction; the calibration's ``base_T_camera`` and
+    ``tool_T_board`` go with these.
+
+    Attributes:
+        source: ``solved`` (``base_T_camera`` and ``tool_T_board`` come from the
+            refinement), ``refused`` (the plain hand-eye kept, ``note`` says why) or ``off``
+            (``calibrate --joint-offsets off``).
+        joints: the joints whose zero was refined, 1-based (Kinova's actuator numbers).
+        offset_deg, sd_deg: each one's offset and its standard error [deg] (empty unless
+            solved).
+        length_joints: the joints whose origin's length was refined, 1-based.
+        length_delta_mm, length_sd_mm: each one's length error and its standard error
+            [mm] (empty unless solved).
+        prior_sd_deg, length_prior_sd_mm: the spreads they were regularised toward 0 with.
+        reprojection_rms_px: RMS distance of every board corner to its projection through
+            the refined model [px] (None unless solved).
+        hand_eye_rms_px: the same through the plain hand-eye's camera, mount and the
+            robot model's FK [px].
+        camera_change_mm, camera_change_deg: how far the refinement moved
+            ``base_T_camera`` from the hand-eye's (None unless solved).
+        views: the board views used.
+        note: why it was refused or left off, else None.
+    """
+
+    source: str
+    joints: tuple[int, ...] = ()
+    offset_deg: tuple[float, ...] = ()
+    sd_deg: tuple[float, ...] = ()
+    length_joints: tuple[int, ...] = ()
+    length_delta_mm: tuple[float, ...] = ()
+    length_sd_mm: tuple[float, ...] = ()
+    prior_sd_deg: float | None = None
+    length_prior_sd_mm: float | None = None
+    reprojection_rms_px: float | None = None
+    hand_eye_rms_px: float | None = None
+    camera_change_mm: float | None = None
+    camera_change_deg: float | None = None
+    views: int = 0
+    note: str | None = None
+
+    @property
+    def solved(self) -> bool:
+        return self.source == "solved"
+
+    def offsets_rad(self, n_joints: int = 6) -> np.ndarray:
+        """Every joint's zero offset (n_joints,) [rad]: 0 for those not refined (for all
+        unless solved)."""
+        out = np.zeros(n_joints)
+        if self.solved:
+            for joint, value in zip(self.joints, self.offset_deg, strict=True):
+                out[joint - 1] = np.radians(value)
+        return out
+
+    def length_deltas_m(self, n_joints: int = 6) -> np.ndarray:
+        """Every joint origin's length error (n_joints,) [m]: 0 for those not refined."""
+        out = np.zeros(n_joints)
+        if self.solved:
+            for joint, value in zip(self.length_joints, self.length_delta_mm, strict=True):
+                out[joint - 1] = value * 1e-3
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        def rounded(value: float | None, digits: int) -> float | None:
+            return None if value is None else round(float(value), digits)
+
+        return {
+            "source": self.source,
+            "joints": [int(j) for j in self.joints],
+            "offset_deg": [round(float(v), 5) for v in self.offset_deg],
+            "sd_deg": [round(float(v), 5) for v in self.sd_deg],
+            "length_joints": [int(j) for j in self.length_joints],
+            "length_delta_mm": [round(float(v), 4) for v in self.length_delta_mm],
+            "length_sd_mm": [round(float(v), 4) for v in self.length_sd_mm],
+            "prior_sd_deg": rounded(self.prior_sd_deg, 4),
+            "length_prior_sd_mm": rounded(self.length_prior_sd_mm, 4),
+            "reprojection_rms_px": rounded(self.reprojection_rms_px, 5),
+            "hand_eye_rms_px": rounded(self.hand_eye_rms_px, 5),
+            "camera_change_mm": rounded(self.camera_change_mm, 4),
+            "camera_change_deg": rounded(self.camera_change_deg, 5),
+            "views": int(self.views),
+            "note": self.note,
+        }
+
+    def describe(self) -> str:
+        """One line for the user."""
+        if not self.solved:
+            what = "left off" if self.source == "off" else "not refined"
+            return f"joint zero offsets {what}" + (f": {self.note}" if self.note else "")
+        offsets = ", ".join(
+            f"j{j} {v:+.3f} +- {sd:.3f}"
+            for j, v, sd in zip(self.joints, self.offset_deg, self.sd_deg, strict=True)
+        )
+        lengths = ", ".join(
+            f"j{j} {v:+.2f} +- {sd:.2f}"
+            for j, v, sd in zip(
+                self.length_joints, self.length_delta_mm, self.length_sd_mm, strict=True
+            )
+        )
+        text = f"joint zero offsets (deg) solved from {self.views} views: {offsets or '-'}"
+        if lengths:
+            text += f"; link length errors (mm): {lengths}"
+        if self.reprojection_rms_px is not None and self.hand_eye_rms_px is not None:
+            text += (
+                f"; corners {self.reprojection_rms_px:.4f} px (hand-eye "
+                f"{self.hand_eye_rms_px:.4f} px)"
+            )
+        if self.camera_change_mm is not None and self.camera_change_deg is not None:
+            text += (
+                f"; camera moved {self.camera_change_mm:.2f} mm / "
+                f"{self.camera_change_deg:.3f} deg from the hand-eye's"
+            )
+        return text
+
+
+def _distinct_joints(v: list[int], name: str) -> list[int]:
+    if any(j < 1 or j > 7 for j in v) or len(set(v)) != len(v):
+        raise ValueError(f"{name} must be distinct actuator numbers 1..7, got {v}")
+    return v
+
+
+class JointOffsetsRecord(StrictModel):
+    source: Literal["solved", "refused", "off"]
+    joints: list[int] = Field(default_factory=list)
+    offset_deg: list[float] = Field(default_factory=list)
+    sd_deg: list[float] = Field(default_factory=list)
+    length_joints: list[int] = Field(default_factory=list)
+    length_delta_mm: list[float] = Field(default_factory=list)
+    length_sd_mm: list[float] = Field(default_factory=list)
+    prior_sd_deg: float | None = None
+    length_prior_sd_mm: float | None = None
+    reprojection_rms_px: float | None = None
+    hand_eye_rms_px: float | None = None
+    camera_change_mm: float | None = None
+    camera_change_deg: float | None = None
+    views: int = 0
+    note: str | None = None
+
+    @field_validator("joints", "length_joints")
+    @classmethod
+    def _joints(cls, v: list[int], info) -> list[int]:
+        return _distinct_joints(v, info.field_name)
+
+    @model_validator(mode="after")
+    def _one_entry_per_joint(self) -> JointOffsetsRecord:
+        if self.source == "solved" and not (
+            len(self.joints) == len(self.offset_deg) == len(self.sd_deg)
+            and len(self.length_joints) == len(self.length_delta_mm) == len(self.length_sd_mm)
+        ):
+            raise ValueError(
+                "offset_deg and sd_deg need one entry per joint, length_delta_mm and "
+                "length_sd_mm one per length_joints"
+            )
+        return self
+
+
 class IntrinsicsRecord(StrictModel):
     source: Literal["solved", "nominal"]
     fx: float = Field(gt=0)
@@ -178,6 +346,7 @@ class CalibrationRecord(StrictModel):
     rejected: list[dict[str, Any]] = Field(default_factory=list)
     samples_dir: str | None = None
     simulation: dict[str, Any] | None = None
+    joint_offsets: JointOffsetsRecord | None = None
 
     @field_validator("base_T_camera")
     @classmethod
@@ -232,6 +401,8 @@ class Calibration:
         simulation: in simulation, ``error_mm`` / ``error_deg`` against the truth.
         intrinsics: the intrinsics the board poses were computed with (the file's
             ``camera.intrinsics``; None in files written before it existed).
+        joint_offsets: the encoder zero offsets refined with the camera pose (the file's
+            ``joint_offsets``; None in files written before it existed).
         path: the file it was read from or written to.
         warnings: what :func:`load_calibration` warned about (old age ...).
     """
@@ -253,6 +424,7 @@ class Calibration:
     samples_dir: str | None = None
     simulation: dict[str, Any] | None = None
     intrinsics: UsedIntrinsics | None = None
+    joint_offsets: SolvedJointOffsets | None = None
     path: Path | None = None
     warnings: tuple[str, ...] = ()
 
@@ -290,6 +462,7 @@ class Calibration:
             "rejected": self.rejected,
             "samples_dir": self.samples_dir,
             "simulation": self.simulation,
+            "joint_offsets": None if self.joint_offsets is None else self.joint_offsets.to_dict(),
         }
 
 
@@ -504,6 +677,26 @@ def load_calibration(
             views=i.views,
             note=i.note,
         )
+    offsets = None
+    if record.joint_offsets is not None:
+        j = record.joint_offsets
+        offsets = SolvedJointOffsets(
+            source=j.source,
+            joints=tuple(j.joints),
+            offset_deg=tuple(j.offset_deg),
+            sd_deg=tuple(j.sd_deg),
+            length_joints=tuple(j.length_joints),
+            length_delta_mm=tuple(j.length_delta_mm),
+            length_sd_mm=tuple(j.length_sd_mm),
+            prior_sd_deg=j.prior_sd_deg,
+            length_prior_sd_mm=j.length_prior_sd_mm,
+            reprojection_rms_px=j.reprojection_rms_px,
+            hand_eye_rms_px=j.hand_eye_rms_px,
+            camera_change_mm=j.camera_change_mm,
+            camera_change_deg=j.camera_change_deg,
+            views=j.views,
+            note=j.note,
+        )
     calibration = Calibration(
         base_T_camera=T,
         camera=CameraInfo.from_dict(c.model_dump(exclude={"intrinsics"})),
@@ -524,6 +717,7 @@ def load_calibration(
         samples_dir=record.samples_dir,
         simulation=record.simulation,
         intrinsics=used,
+        joint_offsets=offsets,
         path=path,
     )
     warnings: list[str] = []

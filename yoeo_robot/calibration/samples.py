@@ -6,7 +6,8 @@ offline (``yoeo-robot calibrate --from-samples DIR``)::
     DIR/samples.json       camera (serial, intrinsics), robot, per sample: pose name,
                            joint angles [rad], base_T_tool, image file, detection summary;
                            poses that were skipped and why; in simulation the true
-                           base_T_camera
+                           base_T_camera and the arm's true encoder offsets and link
+                           length errors (for the report only)
     DIR/board.yaml         the board the images show
     DIR/images/NN.jpg      the colour images, one per sample (JPEG, quality 95; folders
                            written before held lossless NN.png, read the same way)
@@ -113,6 +114,10 @@ class SampleSet:
         skipped: (pose name, reason) of poses that were not visited (unreachable ...).
         created_utc: collection time.
         truth_base_T_camera: the true camera pose (simulation only).
+        truth_encoder_offset_rad: the arm's true encoder zero offsets (6,) [rad]
+            (simulation only; for the report, never the solve).
+        truth_link_length_delta_m: the arm's true joint origin length errors, joint_1 ..
+            joint_6 then the tool frame (7,) [m] (simulation only, as the offsets).
     """
 
     camera: CameraInfo
@@ -123,6 +128,8 @@ class SampleSet:
     skipped: tuple[tuple[str, str], ...] = ()
     created_utc: str = field(default_factory=utc_now)
     truth_base_T_camera: np.ndarray | None = None
+    truth_encoder_offset_rad: np.ndarray | None = None
+    truth_link_length_delta_m: np.ndarray | None = None
 
     @property
     def usable(self) -> list[CalibrationSample]:
@@ -137,6 +144,21 @@ def _board_yaml(board: Board) -> str:
     data = board.describe()
     data.pop("source", None)
     return yaml.safe_dump(data, sort_keys=False)
+
+
+def _simulation_block(sample_set: SampleSet) -> dict | None:
+    if sample_set.truth_base_T_camera is None:
+        return None
+    block = {"true_base_T_camera": np.round(sample_set.truth_base_T_camera, 12).tolist()}
+    if sample_set.truth_encoder_offset_rad is not None:
+        block["true_encoder_offset_rad"] = np.round(
+            sample_set.truth_encoder_offset_rad, 12
+        ).tolist()
+    if sample_set.truth_link_length_delta_m is not None:
+        block["true_link_length_delta_m"] = np.round(
+            sample_set.truth_link_length_delta_m, 12
+        ).tolist()
+    return block
 
 
 def save_samples(sample_set: SampleSet, folder: str | Path) -> Path:
@@ -174,9 +196,7 @@ def save_samples(sample_set: SampleSet, folder: str | Path) -> Path:
         "robot": {"model": sample_set.robot, "id": sample_set.robot_id},
         "samples": entries,
         "skipped": [{"name": n, "reason": r} for n, r in sample_set.skipped],
-        "simulation": None
-        if sample_set.truth_base_T_camera is None
-        else {"true_base_T_camera": np.round(sample_set.truth_base_T_camera, 12).tolist()},
+        "simulation": _simulation_block(sample_set),
     }
     (folder / "board.yaml").write_text(_board_yaml(sample_set.board), encoding="utf-8")
     (folder / "samples.json").write_text(json.dumps(data, indent=1), encoding="utf-8")
@@ -242,9 +262,14 @@ def load_samples(
                 index, name, q, robot.fk(q), found, image=image, image_file=image_name
             )
         )
-    truth = None
-    if data.get("simulation"):
-        truth = np.asarray(data["simulation"]["true_base_T_camera"], dtype=float)
+    truth = offsets = lengths = None
+    simulation = data.get("simulation")
+    if simulation:
+        truth = np.asarray(simulation["true_base_T_camera"], dtype=float)
+        if simulation.get("true_encoder_offset_rad") is not None:
+            offsets = np.asarray(simulation["true_encoder_offset_rad"], dtype=float)
+        if simulation.get("true_link_length_delta_m") is not None:
+            lengths = np.asarray(simulation["true_link_length_delta_m"], dtype=float)
     skipped = tuple((str(s["name"]), str(s["reason"])) for s in data.get("skipped", []))
     return SampleSet(
         camera=camera,
@@ -255,4 +280,6 @@ def load_samples(
         skipped=skipped,
         created_utc=str(data.get("created_utc", "")),
         truth_base_T_camera=truth,
+        truth_encoder_offset_rad=offsets,
+        truth_link_length_delta_m=lengths,
     )

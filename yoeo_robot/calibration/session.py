@@ -27,6 +27,7 @@ from yoeo_robot.calibration.board import Board
 from yoeo_robot.calibration.camera import open_realsense_camera, parse_camera_spec
 from yoeo_robot.calibration.collect import CollectConfig, collect_samples, teach_samples
 from yoeo_robot.calibration.intrinsics import DEFAULT_INTRINSICS_MODE
+from yoeo_robot.calibration.joint_offsets import DEFAULT_JOINT_OFFSETS_MODE
 from yoeo_robot.calibration.pipeline import (
     CheckReport,
     MethodReport,
@@ -76,12 +77,16 @@ def _quiet(_: str) -> None:
 
 @dataclass
 class Rig:
-    """The opened arm, camera and robot model (and, in simulation, the true camera pose)."""
+    """The opened arm, camera and robot model (and, in simulation, the true camera pose and
+    the arm's true kinematic errors: encoder offsets (6,) [rad], joint origin length
+    errors (7,) [m]; for the report only)."""
 
     arm: object
     camera: ColorCamera
     robot: object
     truth_base_T_camera: np.ndarray | None
+    truth_encoder_offset_rad: np.ndarray | None = None
+    truth_link_length_delta_m: np.ndarray | None = None
 
 
 @contextmanager
@@ -142,11 +147,13 @@ def open_rig(
             world = default_world(seed)
             camera: ColorCamera = SimBoardCamera(world, board, arm, np.random.default_rng(seed))
             truth = world.base_T_camera
+            kinematics = (world.lab.encoder_offset_rad, world.lab.link_length_delta_m)
         else:
             camera = open_realsense_camera(serial)
             truth = None
+            kinematics = (None, None)
         try:
-            yield Rig(arm, camera, robot, truth)
+            yield Rig(arm, camera, robot, truth, *kinematics)
         finally:
             camera.close()
 
@@ -176,7 +183,14 @@ def _physics_rig(robot, board: Board, seed: int, lab=None) -> Iterator[Rig]:
 
         camera = SimBoardCamera(world, board, arm, np.random.default_rng(seed), tool_pose=tool_pose)
         try:
-            yield Rig(arm, camera, robot, world.base_T_camera)
+            yield Rig(
+                arm,
+                camera,
+                robot,
+                world.base_T_camera,
+                world.lab.encoder_offset_rad,
+                world.lab.link_length_delta_m,
+            )
         finally:
             camera.close()
 
@@ -257,15 +271,19 @@ class CalibrateOutcome:
             "flagged": self.result.flagged,
             "dropped": list(self.result.dropped),
             "sample_residuals": c.sample_residuals,
-            "tool_T_board": np.round(self.result.tool_T_board, 10).tolist(),
+            "tool_T_board": None
+            if c.tool_T_board is None
+            else np.round(c.tool_T_board, 10).tolist(),
             "camera": c.camera.serial,
             "robot": c.robot,
             "created_utc": c.created_utc,
         }
         out["intrinsics"] = None if c.intrinsics is None else c.intrinsics.to_dict()
+        out["joint_offsets"] = None if c.joint_offsets is None else c.joint_offsets.to_dict()
         if c.simulation is not None:
-            out["error_mm"] = c.simulation["error_mm"]
-            out["error_deg"] = c.simulation["error_deg"]
+            for key, value in c.simulation.items():
+                if key != "true_base_T_camera":
+                    out[key] = value
         if self.methods is not None:
             out["methods"] = [m.to_dict() for m in self.methods]
         out["replaced"] = None if self.replaced is None else self.replaced.to_dict()
@@ -282,9 +300,15 @@ def _finish(
     drop: int,
     compare: bool,
     intrinsics: str = DEFAULT_INTRINSICS_MODE,
+    joint_offsets: str = DEFAULT_JOINT_OFFSETS_MODE,
 ) -> CalibrateOutcome:
     calibration, result = solve_samples(
-        sample_set, method=method, drop=drop, samples_dir=str(samples_dir), intrinsics=intrinsics
+        sample_set,
+        method=method,
+        drop=drop,
+        samples_dir=str(samples_dir),
+        intrinsics=intrinsics,
+        joint_offsets=joint_offsets,
     )
     methods = compare_methods(sample_set, drop=drop, intrinsics=intrinsics) if compare else None
     path, replaced = replace_calibration(calibration, out_path)
@@ -310,12 +334,15 @@ def calibrate(
     report: Report = _quiet,
     keep_samples: int = KEEP_SAMPLE_SETS,
     intrinsics: str = DEFAULT_INTRINSICS_MODE,
+    joint_offsets: str = DEFAULT_JOINT_OFFSETS_MODE,
 ) -> CalibrateOutcome:
     """Collect samples at ``targets`` (or taught with ``teach_prompt``), save them, solve,
     write the calibration to ``out_path``. The samples are saved before the solve, so a run
     that fails the solve can be recomputed with ``--from-samples`` once fixed.
     ``intrinsics``: ``solve`` the colour intrinsics from the views, or use the camera's
-    ``nominal`` ones (:func:`~yoeo_robot.calibration.pipeline.board_views`).
+    ``nominal`` ones (:func:`~yoeo_robot.calibration.pipeline.board_views`);
+    ``joint_offsets``: ``solve`` (refine the joint zero offsets and link lengths with the
+    camera pose) or ``off`` (:func:`~yoeo_robot.calibration.pipeline.solve_samples`).
 
     Without ``samples_dir`` the samples go to a new folder under ``<out_path's
     folder>/samples/``, and after a successful solve only the newest ``keep_samples``
@@ -346,6 +373,13 @@ def calibrate(
             report=report,
             truth_base_T_camera=rig.truth_base_T_camera,
         )
+    from dataclasses import replace
+
+    sample_set = replace(
+        sample_set,
+        truth_encoder_offset_rad=rig.truth_encoder_offset_rad,
+        truth_link_length_delta_m=rig.truth_link_length_delta_m,
+    )
     folder = samples_dir or new_samples_dir(out_path, sample_set.created_utc)
     save_samples(sample_set, folder)
     report(f"samples saved in {folder}")
@@ -357,12 +391,11 @@ def calibrate(
         drop=drop,
         compare=compare,
         intrinsics=intrinsics,
+        joint_offsets=joint_offsets,
     )
     if samples_dir is not None:
         return outcome
     removed = prune_sample_sets(folder.parent, keep_samples, spare=folder)
-    from dataclasses import replace
-
     return replace(outcome, removed_samples=tuple(removed))
 
 
@@ -375,6 +408,7 @@ def recompute(
     compare: bool = False,
     config: CollectConfig = CollectConfig(),
     intrinsics: str = DEFAULT_INTRINSICS_MODE,
+    joint_offsets: str = DEFAULT_JOINT_OFFSETS_MODE,
 ) -> CalibrateOutcome:
     """Solve again from a saved samples folder (images re-detected) and write the file."""
     sample_set = load_samples(samples_dir, detection=config.detection)
@@ -386,6 +420,7 @@ def recompute(
         drop=drop,
         compare=compare,
         intrinsics=intrinsics,
+        joint_offsets=joint_offsets,
     )
 
 

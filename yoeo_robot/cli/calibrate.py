@@ -89,15 +89,14 @@ def _print_outcome(outcome) -> None:
         console.print(methods)
     if c.intrinsics is not None:
         console.print(c.intrinsics.describe(), soft_wrap=True)
+    if c.joint_offsets is not None:
+        console.print(c.joint_offsets.describe(), soft_wrap=True)
     console.print(
         f"method {c.method}, {c.samples} samples: residual {c.residual_mm:.3f} mm / "
         f"{c.residual_deg:.4f} deg"
     )
     if c.simulation is not None:
-        console.print(
-            f"error against the simulated truth: {c.simulation['error_mm']:.3f} mm / "
-            f"{c.simulation['error_deg']:.4f} deg"
-        )
+        _print_simulation(c.simulation)
     console.print(f"samples: {outcome.samples_dir}")
     if outcome.replaced is not None:
         console.print(outcome.replaced.describe(outcome.path), soft_wrap=True)
@@ -114,6 +113,35 @@ def _print_outcome(outcome) -> None:
         )
 
 
+def _print_simulation(sim: dict) -> None:
+    """The errors against the simulated truth (and, with the hand-eye's, what the joint
+    offsets changed)."""
+    line = (
+        f"error against the simulated truth: {sim['error_mm']:.3f} mm / {sim['error_deg']:.4f} deg"
+    )
+    if "hand_eye_error_mm" in sim:
+        line += (
+            f" (hand-eye alone {sim['hand_eye_error_mm']:.3f} mm / "
+            f"{sim['hand_eye_error_deg']:.4f} deg)"
+        )
+    console.print(line, soft_wrap=True)
+    if "model_frame_error_mm" in sim:
+        line = (
+            f"in the robot model's base frame (joint 1's zero and the shoulder height, which no "
+            f"calibration sees, moved into the truth): {sim['model_frame_error_mm']:.3f} mm / "
+            f"{sim['model_frame_error_deg']:.4f} deg"
+        )
+        if "hand_eye_model_frame_error_mm" in sim:
+            line += (
+                f" (hand-eye alone {sim['hand_eye_model_frame_error_mm']:.3f} mm / "
+                f"{sim['hand_eye_model_frame_error_deg']:.4f} deg)"
+            )
+        console.print(line, soft_wrap=True)
+    if "true_joint_offsets_deg" in sim:
+        true = ", ".join(f"j{k + 1} {v:+.3f}" for k, v in enumerate(sim["true_joint_offsets_deg"]))
+        console.print(f"true joint zero offsets (deg): {true}", soft_wrap=True)
+
+
 # what --from-samples leaves out (it solves again from saved samples: no arm, no camera,
 # the samples' own board) and what --check leaves out (it measures a calibration, solves none)
 _OFFLINE_EXCLUDES = (
@@ -122,6 +150,7 @@ _OFFLINE_EXCLUDES = (
 )  # fmt: skip
 _CHECK_EXCLUDES = (
     "teach", "method", "drop", "samples_dir", "compare_methods", "keep_samples", "intrinsics",
+    "joint_offsets",
 )  # fmt: skip
 
 
@@ -244,6 +273,15 @@ def calibrate(
             "camera's reported ones.",
         ),
     ] = "solve",  # calibration.intrinsics.DEFAULT_INTRINSICS_MODE (not imported: numpy)
+    joint_offsets: Annotated[
+        str,
+        typer.Option(
+            "--joint-offsets",
+            help="solve: refine the encoder zero offsets of joints 2-5 and the link lengths "
+            "with the camera pose from every board corner (the plain hand-eye when the "
+            "views do not constrain them); off: the plain hand-eye.",
+        ),
+    ] = "solve",  # calibration.joint_offsets.DEFAULT_JOINT_OFFSETS_MODE (not imported)
     settle_s: Annotated[
         float, typer.Option("--settle-s", min=0.0, help="Wait after each move, in seconds.")
     ] = 0.5,
@@ -289,6 +327,12 @@ def calibrate(
         raise UsageError(
             f"unknown --intrinsics {intrinsics!r} (valid: {', '.join(INTRINSICS_MODES)})"
         )
+    from yoeo_robot.calibration.joint_offsets import JOINT_OFFSETS_MODES
+
+    if joint_offsets not in JOINT_OFFSETS_MODES:
+        raise UsageError(
+            f"unknown --joint-offsets {joint_offsets!r} (valid: {', '.join(JOINT_OFFSETS_MODES)})"
+        )
     out_path = out or default_output_path(calibration_dir)
     config = CollectConfig(settle_s=settle_s)
     report = (lambda text: None) if json_out else console.print
@@ -301,6 +345,7 @@ def calibrate(
             drop=drop,
             compare=compare_methods,
             intrinsics=intrinsics,
+            joint_offsets=joint_offsets,
         )
         if json_out:
             emit_json(outcome.to_json())
@@ -362,6 +407,7 @@ def calibrate(
             report=report,
             keep_samples=keep_samples,
             intrinsics=intrinsics,
+            joint_offsets=joint_offsets,
         )
     if json_out:
         emit_json(outcome.to_json())
