@@ -7,9 +7,10 @@ instance's NPCS coordinates are aligned to its points by a robust similarity (:m
 giving ``R``, ``t`` and ``scale`` with ``p = R @ (npcs * scale) + t``. The NPCS origin is the
 box centre (scene-format spec), so ``t`` is the box centre even when one side of the part is
 seen. The extents are twice a high quantile of the inlier points in the box frame (exact on
-every axis whose outer face is seen, and not grown by the NPCS noise); a panel seen from one
-side takes its face's own half depth. The part's fitters (:mod:`yoeo_robot.partfit`) then
-read its box again from the faces its points show. For symmetric classes the pose is
+every axis whose outer face is seen, and not grown by the NPCS noise); a door or drawer seen
+from one side takes its face's own half depth (a lid does not: ``FACE_SIDE_CLASSES``). The
+part's fitters (:mod:`yoeo_robot.partfit`) then read its box again from the faces its points
+show. For symmetric classes the pose is
 whichever member of the symmetry set the NPCS prediction encodes.
 """
 
