@@ -219,3 +219,30 @@ def test_a_replay_on_another_arm_than_the_calibrated_one_is_refused(full_record,
     assert outcome.exit_code == 3 and outcome.report["stopped_at"] == "connect"
     assert "robot.id" in outcome.report["error"] and "'arm-7'" in outcome.report["error"]
     assert "execution" not in outcome.report
+
+
+def test_a_kinematic_record_replays_in_the_physics_world_and_is_judged_there(full_record, tmp_path):
+    outcome = replay_run(full_record, driver="mock", runs_dir=tmp_path / "replays", world="physics")
+    report = outcome.report
+    assert report.get("world") == "physics" and report["driver"] == "physics"
+    check = report["sim_check"]
+    assert check["world"] == "physics" and isinstance(check["success"], bool)
+    # 0 when physics says the drawer opened; else the failure's exit (1, or 5 for a stop)
+    assert (outcome.exit_code == 0) == check["success"], report.get("error")
+    assert report["execution"]["segments"], "the recorded plan ran"
+    assert "joints_start" in report["physics"]
+    folder = outcome.run_dir
+    assert (folder / "sim_check.json").exists() and (folder / "physics_timeline.csv").exists()
+    assert read_result(folder)["replay_of"] == str(full_record)
+
+
+def test_a_physics_replay_needs_a_simulated_record_and_the_simulated_arm(full_record, tmp_path):
+    record = tmp_path / "record"
+    shutil.copytree(full_record, record)
+    (record / "sim_truth.json").unlink()
+    outcome = replay_run(record, driver="mock", runs_dir=tmp_path / "replays", world="physics")
+    assert outcome.exit_code == 3 and "sim_truth.json" in outcome.report["error"]
+    assert "execution" not in outcome.report
+    real = replay_run(full_record, driver="kinova_usb", runs_dir=tmp_path / "r2", world="physics")
+    assert real.exit_code == 3 and "simulated arm" in real.report["error"]
+    assert "execution" not in real.report

@@ -26,6 +26,15 @@ def replay(
     yes: YesOpt = False,
     real_time: RealTimeOpt = False,
     runs_dir: RunsDirOpt = Path("runs"),
+    world: Annotated[
+        str | None,
+        typer.Option(
+            "--world",
+            metavar="physics",
+            help="physics: replay a simulated run on the simulated arm in the physics world "
+            "of its own scene (a kinematic-world record: with no lab errors), judged by it",
+        ),
+    ] = None,
     json_out: JsonOpt = False,
 ) -> None:
     """Re-check the recorded plan against the arm's current state and limits, then run it.
@@ -40,6 +49,12 @@ def replay(
 
     if mock_arm == (driver_config is not None):
         raise UsageError("give exactly one of --mock-arm or --driver-config FILE")
+    if world is not None and world not in ("physics", "kinematic"):
+        raise UsageError(f"--world takes physics or kinematic, got {world!r}")
+    if world == "physics" and not mock_arm:
+        raise UsageError("--world physics replays on the simulated arm: add --mock-arm")
+    if world == "physics" and real_time:
+        raise UsageError("--world physics runs on simulated time; drop --real-time")
     outcome = replay_run(
         run_dir,
         driver=driver_config or "mock",
@@ -47,6 +62,7 @@ def replay(
         assume_yes=yes,
         runs_dir=runs_dir,
         confirm=None if mock_arm else _confirm_prompt(),
+        world=None if world == "kinematic" else world,
     )
     report = outcome.report
     if json_out:
@@ -68,6 +84,10 @@ def replay(
                 f"re-checked {safety['moves_checked']} moves ({safety['samples']} samples) "
                 "against the current arm state, limits and the recorded obstacles"
             )
+        check = report.get("sim_check")
+        if check and check.get("world") == "physics":
+            verdict = "passed" if check.get("success") else f"failed ({check.get('category')})"
+            console.print(f"physical check {verdict}: {check.get('message')}", soft_wrap=True)
         if report.get("error"):
             console.print(f"stopped: {report['error']}", soft_wrap=True)
         if report.get("run_dir"):

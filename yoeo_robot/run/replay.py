@@ -17,7 +17,12 @@ against the *current* state:
 5. the replay's own record has room for the joint logs.
 
 Then, on a real arm, the user confirms (or ``--yes``), and the segments are executed like
-``run`` does. The replay gets its own record, ``runs/<UTC>_<task>_replay/``, whose
+``run`` does. ``replay RUN_DIR --mock-arm --world physics`` replays a simulated run's plan on the simulated
+arm in the physics world of the record's own scene (:func:`physics_replay_world`; a
+kinematic-world record in an exact physics world), judged as ``run --world physics`` judges
+(``sim_check.json``, ``physics_timeline.csv``): did the plan survive contact?
+
+The replay gets its own record, ``runs/<UTC>_<task>_replay/``, whose
 ``result.json`` names the run it replayed. A record that cannot be read at all gives a
 report (``stopped_at: load``) and no replay record.
 """
@@ -25,6 +30,7 @@ report (``stopped_at: load``) and no replay record.
 from __future__ import annotations
 
 import csv
+import json
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -32,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from yoeo_robot.errors import InputError, Interrupted, SafetyRefusal, YoeoError
+from yoeo_robot.errors import InputError, Interrupted, RuntimeFailure, SafetyRefusal, YoeoError
 from yoeo_robot.run.pipeline import RunOutcome, StageTimer
 from yoeo_robot.run.report import (
     finish_record,
@@ -45,7 +51,13 @@ from yoeo_robot.run.report import (
 from yoeo_robot.run.stages import check_record_space, close_arm
 from yoeo_robot.runs import RecordError, RunInfo, RunRecord, inspect_run, load_run
 
-__all__ = ["AUTHORITATIVE_TRAJECTORY", "check_replay", "check_trajectory_csv", "replay_run"]
+__all__ = [
+    "AUTHORITATIVE_TRAJECTORY",
+    "check_replay",
+    "check_trajectory_csv",
+    "physics_replay_world",
+    "replay_run",
+]
 
 AUTHORITATIVE_TRAJECTORY = "plan/trajectory.npz"
 """The file of a record that ``replay`` executes (``trajectory.csv`` is a copy to read)."""
@@ -238,6 +250,76 @@ def _unreadable(run_dir: str | Path, error: InputError) -> RunOutcome:
     return RunOutcome(report["status"], error.exit_code, "load", error, report, None)
 
 
+class _Done(Exception):
+    """Internal: the physics replay finished (its own path through :func:`replay_run`)."""
+
+
+def physics_replay_world(run: RunInfo, plan: Any) -> tuple[Any, Any]:
+    """The resources and the scene of a simulated run's record, rebuilt for the physics
+    world: the record's config (task, sim source and seed, workspace, lab errors) and its
+    calibration. A record of the kinematic world is replayed in an exact physics world (no
+    lab errors: the world the run saw, with contact); the rebuilt scene must be the
+    record's (same object, same place), else :class:`InputError` (exit 3) names the
+    difference."""
+    from yoeo_robot.run.config import RunConfig
+    from yoeo_robot.run.resources import prepare
+    from yoeo_robot.run.stages import sim_scene
+    from yoeo_robot.sim.lab import LabErrorSpec
+
+    truth_path = run.folder / "sim_truth.json"
+    if not truth_path.exists():
+        raise InputError(
+            "only a simulated run can be replayed in the physics world: the record has no "
+            "sim_truth.json",
+            path=truth_path,
+        )
+    truth = json.loads(truth_path.read_text())
+    data = dict(run.config)
+    data["calibration"] = str(run.folder / "calibration.yaml")
+    data["pictures"] = False
+    data["rerun"] = None
+    config = RunConfig.model_validate(data)
+    kinematic = config.sim.world != "physics"
+    config.sim.world = "physics"
+    if kinematic:
+        config.sim.lab = LabErrorSpec.zero()
+    config.perception.oracle = True  # the plan is recorded: no network is needed
+    res = prepare(config)
+    scene = sim_scene(config, res, np.asarray(plan.q_start, dtype=float))
+    recorded = np.asarray(truth.get("base_T_object"), dtype=float)
+    rebuilt = np.asarray(scene.placed.base_T_object, dtype=float)
+    same = (
+        scene.placed.category == truth.get("category")
+        and recorded.shape == (4, 4)
+        and float(np.abs(recorded - rebuilt).max()) < 1e-5
+    )
+    if not same:
+        raise InputError(
+            f"this version rebuilds another scene for {config.source} "
+            f"({scene.placed.category} vs the record's {truth.get('category')}): the record "
+            "cannot be replayed in the physics world",
+            path=truth_path,
+            key="category",
+        )
+    return res, scene
+
+
+def _judge_replay(physical, res, record, report, runs, error) -> None:
+    """The physics world's verdict of a replay (``sim_check.json``), its summary and its
+    timeline, as ``run --world physics`` writes them."""
+    physical.finish()
+    check = physical.judge(res.task.target_class, runs, error)
+    report["sim_check"] = {"world": "physics", **check.to_dict()}
+    report["physics"] = physical.summary()
+    verdict = report["sim_check"]
+    record.attempt(lambda: record.write_json("sim_check.json", verdict, key="sim_check"))
+    if physical.recorder is not None:
+        timeline = physical.recorder.timeline()
+        record.attempt(
+            lambda: record.write_with("physics_timeline.csv", timeline.write_csv, key="timeline")
+        )
+
+
 def replay_run(
     run_dir: str | Path,
     *,
@@ -246,9 +328,12 @@ def replay_run(
     assume_yes: bool = False,
     runs_dir: str | Path = "runs",
     confirm: Callable[[str], bool] | None = None,
+    world: str | None = None,
 ) -> RunOutcome:
     """Replay the plan recorded in ``run_dir`` on the arm ``driver`` (a driver file or name;
-    ``mock`` for the simulated arm). Never raises a project error: the outcome carries it.
+    ``mock`` for the simulated arm). ``world="physics"``: on the simulated arm in the
+    physics world of the record's own scene (:func:`physics_replay_world`), judged by it.
+    Never raises a project error: the outcome carries it.
     """
     try:
         run = load_run(run_dir)
@@ -278,7 +363,58 @@ def replay_run(
     stages = StageTimer(record)
     error: BaseException | None = None
     arm = None
+    physical = None
     try:
+        if world == "physics":
+            if driver != "mock":
+                raise InputError(
+                    "the physics world moves the simulated arm only",
+                    key="world",
+                    hint="replay with --mock-arm --world physics",
+                )
+            with stages.stage("setup", world="physics"):
+                _check_record(run)
+                plan, report["plan_source"] = _load_plan(run)
+                res, scene = physics_replay_world(run, plan)
+                report["mode"] = "mock"
+                report["driver"] = "physics"
+                report["world"] = "physics"
+                record.copy_file(run.plan_dir / "plan.json", "plan/plan.json", key="plan")
+            with stages.stage("connect", driver="physics"):
+                from yoeo_robot.run.physical import open_physical_run
+
+                physical = open_physical_run(res, scene, plan.q_start)
+                arm = physical.arm
+                record.event("connect", "arm", id="physics")
+                q_now = np.asarray(arm.read_state().q, dtype=float)
+                report["q_now_deg"] = np.round(np.degrees(q_now), 3).tolist()
+            with stages.stage("safety"):
+                report["safety"] = check_replay(plan, res.robot, res.limits, q_now)
+            runs: list[Any] = []
+            with stages.stage("execute", segments=len(plan.segments)):
+                from yoeo_robot.run.execute import execute_plan
+                from yoeo_robot.run.physical import aimed_part
+
+                target_class = res.task.target_class
+                physical.follow(
+                    aimed_part(target_class, scene.placed, plan, res.robot.fk), target_class
+                )
+                failure: BaseException | None = None
+                try:
+                    execute_plan(arm, plan, runs, on_segment=physical.on_segment)
+                except YoeoError as exc:
+                    failure = exc
+                    raise
+                finally:
+                    report["execution"] = record_execution(record, runs, plan)
+                    _judge_replay(physical, res, record, report, runs, failure)
+            report["status"] = "ok"
+            if report["sim_check"].get("success") is False:
+                check = report["sim_check"]
+                raise RuntimeFailure(
+                    f"physical check failed ({check.get('category')}): {check.get('message')}"
+                )
+            raise _Done()  # the rest of this function is the other arms' path
         with stages.stage("setup"):
             _check_record(run)
             plan, report["plan_source"] = _load_plan(run)
@@ -351,6 +487,8 @@ def replay_run(
             finally:
                 report["execution"] = record_execution(record, runs, plan)
         report["status"] = "ok"
+    except _Done:
+        pass
     except KeyboardInterrupt:
         error = Interrupted("interrupted; nothing further was sent to the arm")
     except YoeoError as exc:
