@@ -17,7 +17,9 @@ against the *current* state:
 5. the replay's own record has room for the joint logs.
 
 Then, on a real arm, the user confirms (or ``--yes``), and the segments are executed like
-``run`` does. ``replay RUN_DIR --mock-arm --world physics`` replays a simulated run's plan on the simulated
+``run`` does.
+
+``replay RUN_DIR --mock-arm --world physics`` replays a simulated run's plan on the simulated
 arm in the physics world of the record's own scene (:func:`physics_replay_world`; a
 kinematic-world record in an exact physics world), judged as ``run --world physics`` judges
 (``sim_check.json``, ``physics_timeline.csv``): did the plan survive contact?
