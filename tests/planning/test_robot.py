@@ -225,3 +225,49 @@ def test_collision_geometry_and_tool(name):
     link6_to_tool = np.linalg.norm(poses["tool"][:3, 3] - poses["link_6"][:3, 3])
     expected = 0.10375 + 0.16 if name.startswith("j2s") else 0.0741 * 0.5 / math.sin(PI / 3) + 0.16
     assert link6_to_tool == pytest.approx(expected, abs=1e-9)
+
+
+def test_a_corrected_model_is_the_calibrations_chain_and_leaves_the_original(robot):
+    """with_corrections: FK, and so IK and collisions, follow a calibration's encoder zero
+    offsets and link lengths, as the calibration's own chain computes them."""
+    from yoeo_robot.calibration.joint_offsets import KinematicChain
+
+    offsets = {2: np.radians(0.3), 3: np.radians(-0.2), 4: np.radians(0.25), 5: np.radians(-0.1)}
+    lengths = {3: 0.0012, 4: -0.0008, 5: 0.0015, 6: -0.001}
+    corrected = robot.with_corrections(offsets, lengths)
+    chain = KinematicChain(robot)
+    chain.set_lengths(np.array([lengths.get(k, 0.0) for k in range(1, 7)]))
+    offset_vec = np.array([offsets.get(k, 0.0) for k in range(1, 7)])
+    rng = np.random.default_rng(4)
+    moved = []
+    for _ in range(5):
+        q = robot.home_q + rng.uniform(-0.5, 0.5, 6)
+        np.testing.assert_allclose(corrected.fk(q), chain.fk(q, offset_vec), atol=1e-9)
+        moved.append(np.linalg.norm(corrected.fk(q)[:3, 3] - robot.fk(q)[:3, 3]))
+    assert min(moved) > 1e-3, "the corrections move the tool by millimetres"
+    # the original model is untouched, and no corrections is the same model
+    np.testing.assert_allclose(robot.fk(robot.home_q), KinematicChain(robot).fk(robot.home_q))
+    assert robot.corrections is None and corrected.corrections["offset_deg"][2] == pytest.approx(
+        0.3
+    )
+    same = robot.with_corrections()
+    np.testing.assert_allclose(same.fk(robot.home_q), robot.fk(robot.home_q), atol=1e-12)
+
+
+def test_a_run_plans_with_the_calibrations_solved_corrections(robot):
+    from types import SimpleNamespace
+
+    from yoeo_robot.calibration.result import SolvedJointOffsets
+    from yoeo_robot.run.resources import corrected_robot
+
+    solved = SolvedJointOffsets(
+        "solved", joints=(2, 3), offset_deg=(0.3, -0.2), length_joints=(4,), length_delta_mm=(1.5,)
+    )
+    used = corrected_robot(robot, SimpleNamespace(joint_offsets=solved))
+    assert used is not robot and used.corrections["length_delta_mm"] == {4: pytest.approx(1.5)}
+    expected = robot.with_corrections({2: np.radians(0.3), 3: np.radians(-0.2)}, {4: 0.0015})
+    np.testing.assert_allclose(used.fk(robot.home_q), expected.fk(robot.home_q), atol=1e-12)
+    for source in ("refused", "off"):
+        plain = SimpleNamespace(joint_offsets=SolvedJointOffsets(source))
+        assert corrected_robot(robot, plain) is robot
+    assert corrected_robot(robot, SimpleNamespace(joint_offsets=None)) is robot

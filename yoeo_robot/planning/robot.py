@@ -81,6 +81,7 @@ class RobotModel:
         self.acceleration_limit = np.radians(np.array(spec.acceleration_deg_s2, dtype=float))
         self.home_q = np.radians(np.array(spec.home_deg, dtype=float))
         self.tool_frame_id = self.model.getFrameId(TOOL_LINK)
+        self.corrections: dict | None = None  # a calibration's (see with_corrections)
         self.link_frame_ids = {name: self.model.getFrameId(name) for name in COLLISION_LINKS}
         # pinocchio joint index and q slot for each API joint, in order
         self._joint_ids = [self.model.getJointId(name) for name in JOINT_NAMES]
@@ -179,6 +180,43 @@ class RobotModel:
     def clamp(self, q: np.ndarray, margin_rad: float = 0.0) -> np.ndarray:
         """``q`` clipped into the limits shrunk by ``margin_rad`` [rad]."""
         return np.clip(np.asarray(q, dtype=float), self.lower + margin_rad, self.upper - margin_rad)
+
+    def with_corrections(
+        self,
+        offsets_rad: dict[int, float] | None = None,
+        length_delta_m: dict[int, float] | None = None,
+    ) -> RobotModel:
+        """A copy of this model with a calibration's kinematic corrections: link ``k``
+        (1-based, Kinova's actuator numbers) turns by ``q_k + offsets_rad[k]`` when the
+        encoder reads ``q_k``, and joint ``k``'s URDF origin is ``length_delta_m[k]``
+        longer along its own direction (see :mod:`yoeo_robot.calibration.joint_offsets`).
+        The joint angles stay the encoder's, so limits and drivers are unchanged; forward
+        kinematics, IK, Jacobians and collision geometry follow the corrected chain. This
+        model is left as it was."""
+        import copy
+
+        import pinocchio as pin
+
+        out = copy.copy(self)
+        out.model = self.model.copy()
+        for k, offset in (offsets_rad or {}).items():
+            j = out.model.getJointId(self.joint_names[int(k) - 1])
+            # the joint turns about its own z (every joint of the generated URDF does)
+            turn = pin.SE3(pin.utils.rpyToMatrix(0.0, 0.0, float(offset)), np.zeros(3))
+            out.model.jointPlacements[j] = out.model.jointPlacements[j] * turn
+        for k, delta in (length_delta_m or {}).items():
+            j = out.model.getJointId(self.joint_names[int(k) - 1])
+            t = np.array(out.model.jointPlacements[j].translation)
+            length = float(np.linalg.norm(t))
+            if length > 1e-9:
+                out.model.jointPlacements[j].translation = t * (1.0 + float(delta) / length)
+        out.data = out.model.createData()
+        out.collision_data = pin.GeometryData(self.collision_model)
+        out.corrections = {
+            "offset_deg": {int(k): float(np.degrees(v)) for k, v in (offsets_rad or {}).items()},
+            "length_delta_mm": {int(k): float(v) * 1e3 for k, v in (length_delta_m or {}).items()},
+        }
+        return out
 
     # kinematics --------------------------------------------------------------------------
 

@@ -180,6 +180,7 @@ def prepare(config: RunConfig, record: RunRecord | None = None) -> RunResources:
     calibration, calibration_path = timed(
         "calibration", lambda: _load_calibration(config, world, robot.name)
     )
+    robot = corrected_robot(robot, calibration)
     base_T_camera = np.asarray(calibration.base_T_camera, dtype=float)
     if world is not None:
         _check_sim_world(calibration, calibration_path, world, config.sim.world_seed)
@@ -216,6 +217,23 @@ def prepare(config: RunConfig, record: RunRecord | None = None) -> RunResources:
         world=world,
         setup_ms=timings,
     )
+
+
+def corrected_robot(robot: RobotModel, calibration: Calibration) -> RobotModel:
+    """The robot model with the calibration's solved encoder zero offsets and link lengths
+    (``calibrate --joint-offsets solve``): its ``base_T_camera`` was solved together with
+    them, so the planner's kinematics must use them too. Unchanged without them."""
+    solved = getattr(calibration, "joint_offsets", None)
+    if solved is None or solved.source != "solved":
+        return robot
+    offsets = {
+        int(k): float(np.radians(v)) for k, v in zip(solved.joints, solved.offset_deg, strict=True)
+    }
+    lengths = {
+        int(k): float(v) / 1e3
+        for k, v in zip(solved.length_joints, solved.length_delta_mm, strict=True)
+    }
+    return robot.with_corrections(offsets, lengths)
 
 
 def _check_sim_world(calibration: Calibration, path: Path, world: SimWorld, seed: int) -> None:
