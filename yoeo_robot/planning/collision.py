@@ -293,12 +293,8 @@ def check_trajectory(
     object_box: ObjectBox | None = None,
     config: CollisionConfig = CollisionConfig(),
     time_offset_s: float = 0.0,
-    obstacle_name: str = "object box",
 ) -> ClearanceReport:
     """Check every sample (or every ``config.stride``-th) of a trajectory.
-
-    ``obstacle_name`` names ``object_box`` in a refusal (another box than the object's body:
-    a part where the task's motion left it).
 
     Distance queries run on every ``config.coarse_stride``-th of those samples; a sample in
     between is cleared by a conservative lower bound (see :class:`CollisionConfig`) or else
@@ -382,7 +378,7 @@ def check_trajectory(
             if db[j] < config.object_clearance_m:
                 raise _refusal(
                     scene.box_pairs[j][1],
-                    obstacle_name,
+                    "object box",
                     db[j],
                     config.object_clearance_m,
                     time_s,
