@@ -253,3 +253,78 @@ def test_the_pre_shape_and_the_face_clearance_reach_the_plan(robot):
     base = plan_task(plain, list(scene.parts), robot, robot.home_q, object_box=scene.object_box)
     front_plain = (R.T @ (base.grasp_pose[:3, 3] - t))[2] - np.asarray(target.extents)[2] / 2
     assert front_plain < front - 0.01
+
+
+def test_the_back_off_and_retreat_keep_clear_of_the_moved_part(robot, monkeypatch):
+    """After the release the opened drawer stands out of the body box: the planner checks
+    the back-off and the retreat against the drawer and its handle where the pull left
+    them, and refuses a plan whose retreat would run into them."""
+    import yoeo_robot.planning.planner as planner_module
+    from yoeo_robot.planning.collision import ObjectBox
+    from yoeo_robot.planning.policy import resolve_task_poses
+
+    task = load_task("drawer", TASKS)
+    scene = example("drawer")
+    parts = list(scene.parts)
+    poses = resolve_task_poses(task, parts, 0)
+    moved = planner_module.moved_part_boxes(task, parts, poses)
+    assert [name for name, _ in moved] == ["moved slider_drawer box", "moved line_fixed_handle box"]
+    drawer = parts[0]
+    shift = moved[0][1].base_T_box[:3, 3] - np.asarray(drawer.t)
+    # pulled 0.2 m along the drawer's axis (+z of its frame), turned not at all
+    np.testing.assert_allclose(shift, 0.2 * np.asarray(drawer.R)[:, 2], atol=1e-6)
+    np.testing.assert_allclose(moved[0][1].base_T_box[:3, :3], drawer.R, atol=1e-9)
+    plan = _plan(robot, "drawer", "drawer")  # the real check passes on the example
+    assert plan.segments[-1].name == "retreat"
+
+    home_tool = robot.fk(robot.home_q)[:3, 3]
+
+    def in_the_way(task_, parts_, poses_):
+        T = np.eye(4)
+        T[:3, 3] = home_tool
+        return [("moved slider_drawer box", ObjectBox(T, np.array([0.3, 0.3, 0.3])))]
+
+    monkeypatch.setattr(planner_module, "moved_part_boxes", in_the_way)
+    with pytest.raises(SafetyRefusal) as info:
+        _plan(robot, "drawer", "drawer")
+    assert "moved slider_drawer box" in str(info.value)
+
+
+def test_a_retreat_through_the_moved_part_lifts_the_tool_first(robot, monkeypatch):
+    """When the joint move home from the back-off would enter the moved part's box, the
+    planner lifts the tool straight up first and goes home from there."""
+    import yoeo_robot.planning.planner as planner_module
+    from yoeo_robot.planning.collision import ObjectBox
+    from yoeo_robot.planning.errors import CollisionRefusal
+
+    plain = _plan(robot, "drawer", "drawer")
+    back_off_end = next(s for s in plain.segments if s.name == "back_off").trajectory.q[-1]
+    far = np.eye(4)
+    far[:3, 3] = 5.0  # out of everything's way: the fake check below decides
+    box = ObjectBox(far, np.array([0.01, 0.01, 0.01]))
+    monkeypatch.setattr(
+        planner_module, "moved_part_boxes", lambda *a: [("moved slider_drawer box", box)]
+    )
+    real_check = planner_module.check_trajectory
+
+    def check(robot_, trajectory, **kwargs):
+        # the moved box stands in the way of the straight retreat from the back-off only
+        plain_retreat = np.allclose(trajectory.q[0], back_off_end) and np.allclose(
+            trajectory.q[-1], robot.home_q
+        )
+        if kwargs.get("obstacle_name", "").startswith("moved") and plain_retreat:
+            raise CollisionRefusal(
+                "in the way", link="fingers", time_s=0.0, obstacle=kwargs["obstacle_name"]
+            )
+        return real_check(robot_, trajectory, **kwargs)
+
+    monkeypatch.setattr(planner_module, "check_trajectory", check)
+    plan = _plan(robot, "drawer", "drawer")
+    names = [s.name for s in plan.segments]
+    assert names[-2:] == ["lift", "retreat"]
+    lift = plan.segments[-2].trajectory
+    np.testing.assert_allclose(lift.q[0], back_off_end, atol=1e-9)
+    rise = robot.fk(lift.q[-1])[:3, 3] - robot.fk(lift.q[0])[:3, 3]
+    np.testing.assert_allclose(rise, [0.0, 0.0, planner_module.LIFT_M], atol=2e-3)
+    np.testing.assert_allclose(plan.segments[-1].trajectory.q[0], lift.q[-1], atol=1e-9)
+    np.testing.assert_allclose(plan.segments[-1].trajectory.q[-1], robot.home_q, atol=1e-9)

@@ -137,6 +137,8 @@ class CollisionConfig:
         object_clearance_m: distance kept from the object's box [m].
         table_exempt_links: links mounted on the table, left out of the table check.
         contact_exempt_links: links allowed into the object's box during ``contact``.
+        box_exempt_links: links left out of the box check in every phase (the table check
+            still covers them).
         stride: check every ``stride``-th 100 Hz sample (1 = all); the last is always checked.
         coarse_stride: distance queries run on every ``coarse_stride``-th of those samples
             (and the last); every other sample is covered by a conservative bound (the
@@ -153,6 +155,7 @@ class CollisionConfig:
     object_clearance_m: float = 0.005
     table_exempt_links: tuple[str, ...] = ("base_link", "link_1")
     contact_exempt_links: tuple[str, ...] = ("fingers",)
+    box_exempt_links: tuple[str, ...] = ()
     stride: int = 1
     coarse_stride: int = 10
 
@@ -293,8 +296,12 @@ def check_trajectory(
     object_box: ObjectBox | None = None,
     config: CollisionConfig = CollisionConfig(),
     time_offset_s: float = 0.0,
+    obstacle_name: str = "object box",
 ) -> ClearanceReport:
     """Check every sample (or every ``config.stride``-th) of a trajectory.
+
+    ``obstacle_name`` names ``object_box`` in a refusal (another box than the object's body:
+    a part where the task's motion left it).
 
     Distance queries run on every ``config.coarse_stride``-th of those samples; a sample in
     between is cleared by a conservative lower bound (see :class:`CollisionConfig`) or else
@@ -318,6 +325,9 @@ def check_trajectory(
     contact_exempt = np.array(
         [name in config.contact_exempt_links for _, name in scene.box_pairs], dtype=bool
     )
+    box_exempt = np.array(
+        [name in config.box_exempt_links for _, name in scene.box_pairs], dtype=bool
+    )
 
     def masked(d: np.ndarray, contact: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(table, box) distances (N, pairs) with exempt pairs at inf."""
@@ -325,6 +335,7 @@ def check_trajectory(
         db = d[:, nt:].copy()
         if db.shape[1]:
             db[np.ix_(contact, contact_exempt)] = np.inf
+            db[:, box_exempt] = np.inf
         return dt_, db
 
     n = len(indices)
@@ -378,7 +389,7 @@ def check_trajectory(
             if db[j] < config.object_clearance_m:
                 raise _refusal(
                     scene.box_pairs[j][1],
-                    "object box",
+                    obstacle_name,
                     db[j],
                     config.object_clearance_m,
                     time_s,

@@ -12,10 +12,14 @@
 6. ``gripper`` open (release),
 7. ``move`` back off: straight line back along the approach (``contact``), the task's
    ``retreat_m`` or as much of it as the arm can follow (``PlannerConfig.back_off_shares``),
-8. ``move`` retreat: joint-space move back to the start state (``retreat``).
+8. ``move`` retreat: joint-space move back to the start state (``retreat``); when that would
+   sweep through the part the hand moved, a ``move`` lift (straight up, :data:`LIFT_M`)
+   comes first.
 
 Every move starts and ends at rest, so gripper commands run between them with the arm still.
-A plan is checked for collisions (table, object box) and limits before it is returned; any
+A plan is checked for collisions (table, object box; after the release also the moved part and
+its handle where the motion left them, :func:`moved_part_boxes`) and limits before it is
+returned; any
 refusal is raised, never returned. :meth:`TaskPlan.save` writes ``plan.json`` (everything,
 segments with their sample ranges), ``trajectory.npz`` and ``trajectory.csv`` (all moves
 joined at 100 Hz with phase labels); :meth:`TaskPlan.load` reads them back.
@@ -26,6 +30,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -43,6 +48,7 @@ from yoeo_robot.planning.collision import (
     object_box_from_parts,
 )
 from yoeo_robot.planning.errors import (
+    CollisionRefusal,
     DegeneratePath,
     PathNotFollowable,
     WorkspaceExit,
@@ -105,7 +111,7 @@ class Segment:
 
     Attributes:
         kind: ``move`` (a trajectory to stream) or ``gripper`` (a command, arm at rest).
-        name: ``approach``, ``reach``, ``motion``, ``back_off``, ``retreat`` for moves;
+        name: ``approach``, ``reach``, ``motion``, ``back_off``, ``lift``, ``retreat`` for moves;
             ``prepare``, ``grasp``, ``release`` for gripper commands.
         description: one line for humans.
         trajectory: the move's 100 Hz trajectory (``None`` for gripper commands).
@@ -391,6 +397,11 @@ class _Attempt:
     back_off_m: float
 
 
+LIFT_M = 0.10
+"""How far the tool rises straight up after the back-off when the retreat from there would
+sweep through the part the hand moved [m]."""
+
+
 def _follow_task(
     robot: RobotModel,
     task: TaskSpec,
@@ -426,6 +437,7 @@ def _time_and_check(
     box: ObjectBox | None,
     config: PlannerConfig,
     workspace: WorkspaceBox | None = None,
+    moved: Sequence[tuple[str, ObjectBox]] = (),
 ) -> tuple[list[Segment], list[float], list[ClearanceReport]]:
     timing = replace(
         config.timing,
@@ -496,24 +508,16 @@ def _time_and_check(
     ratios: list[float] = []
     reports: list[ClearanceReport] = []
     clock = 0.0
-    for kind, name, description, waypoints, extra in steps:
-        if kind == "gripper":
-            closure = gripper.preshape if extra == "open" else None
-            segments.append(Segment("gripper", name, description, command=extra, closure=closure))
-            continue
-        assert waypoints is not None and extra is not None
-        try:
-            timed = parametrize(
-                robot,
-                waypoints,
-                phase=extra,
-                tool_speed_cap_mps=cap if extra == "contact" else None,
-                config=timing,
-            )
-        except DegeneratePath:
-            if name in ("approach", "retreat"):
-                continue  # already there: nothing to move
-            raise
+
+    def timed_move(name: str, description: str, waypoints: np.ndarray, phase: str) -> None:
+        nonlocal clock
+        timed = parametrize(
+            robot,
+            waypoints,
+            phase=phase,
+            tool_speed_cap_mps=cap if phase == "contact" else None,
+            config=timing,
+        )
         if workspace is not None:
             _check_workspace(robot, timed.trajectory, workspace, name, clock)
         report = check_trajectory(
@@ -524,11 +528,82 @@ def _time_and_check(
             config=config.collision,
             time_offset_s=clock,
         )
+        if name in ("back_off", "lift", "retreat"):
+            # the part the hand moved stands where the motion left it (out of the body box):
+            # no arm link may enter its box (an estimate moved by the planned motion) on the
+            # way out. The fingers, which have just let go of it, are left out: their wide
+            # cylinder grazed the estimate on most refused plans, without a strike there
+            touching = replace(
+                config.collision, object_clearance_m=0.0, box_exempt_links=("fingers",)
+            )
+            for what, moved_box in moved:
+                check_trajectory(
+                    robot,
+                    timed.trajectory,
+                    table=None,
+                    object_box=moved_box,
+                    config=touching,
+                    time_offset_s=clock,
+                    obstacle_name=what,
+                )
         clock += timed.trajectory.duration_s
-        segments.append(Segment("move", name, description, timed.trajectory, phase=extra))
-        ratios += [timed.max_velocity_ratio, timed.max_acceleration_ratio]
+        segments.append(Segment("move", name, description, timed.trajectory, phase=phase))
+        ratios.extend([timed.max_velocity_ratio, timed.max_acceleration_ratio])
         reports.append(report)
+
+    for kind, name, description, waypoints, extra in steps:
+        if kind == "gripper":
+            closure = gripper.preshape if extra == "open" else None
+            segments.append(Segment("gripper", name, description, command=extra, closure=closure))
+            continue
+        assert waypoints is not None and extra is not None
+        mark = (clock, len(segments), len(ratios), len(reports))
+        try:
+            timed_move(name, description, waypoints, extra)
+        except DegeneratePath:
+            if name in ("approach", "retreat"):
+                continue  # already there: nothing to move
+            raise
+        except CollisionRefusal as exc:
+            # a retreat that would sweep through the part the hand moved: lift the tool
+            # straight up first, then go back
+            if name != "retreat" or not str(exc.obstacle).startswith("moved"):
+                raise
+            start = attempt.back_off[-1]
+            up = line_path(robot.fk(start), np.array([0.0, 0.0, 1.0]), LIFT_M, config.path)
+            try:
+                lift = follow_path(robot, up, start, ik_config=config.ik, config=config.path)
+            except PathNotFollowable:
+                raise exc from None
+            clock, n_seg, n_rat, n_rep = mark
+            del segments[n_seg:], ratios[n_rat:], reports[n_rep:]
+            timed_move(
+                "lift", f"straight {LIFT_M:.2f} m up, clear of the moved part", lift, "retreat"
+            )
+            timed_move(name, description, joint_line(lift[-1], q_start), extra)
     return segments, ratios, reports
+
+
+def moved_part_boxes(
+    task: TaskSpec, parts: Sequence[PartEstimate], poses: TaskPoses
+) -> list[tuple[str, ObjectBox]]:
+    """The boxes of the part the closed hand moved, and of the handle it held, where the
+    task's motion leaves them (the hand's rigid motion from the grasp to the release applied
+    to their estimated boxes): obstacles of the back-off and the retreat, which the body box
+    does not cover (an opened drawer stands out of it). None when the hand holds nothing."""
+    if task.gripper.at_grasp != "close":
+        return []
+    moved = np.asarray(poses.motion.poses[-1], float) @ np.linalg.inv(poses.grasp)
+    out: list[tuple[str, ObjectBox]] = []
+    for i in (poses.target_index, poses.handle_index):
+        if i is None:
+            continue
+        part = parts[i]
+        T = np.eye(4)
+        T[:3, :3] = np.asarray(part.R, float)
+        T[:3, 3] = np.asarray(part.t, float)
+        out.append((f"moved {part.class_name} box", ObjectBox(moved @ T, np.asarray(part.extents))))
+    return out
 
 
 def _check_workspace(
@@ -653,7 +728,15 @@ def plan_task(
             try:
                 attempt = _follow_task(robot, task, poses, candidate.q, config)
                 segments, ratios, reports = _time_and_check(
-                    robot, task, attempt, q_start, table, box, config, workspace
+                    robot,
+                    task,
+                    attempt,
+                    q_start,
+                    table,
+                    box,
+                    config,
+                    workspace,
+                    moved=moved_part_boxes(task, parts, poses),
                 )
             except SafetyRefusal as exc:
                 first_error = first_error or exc
