@@ -236,7 +236,9 @@ def test_run_on_the_mock_arm_stops_on_the_signal_and_keeps_its_record(tmp_path, 
         preexec_fn=_default_signals,
     )
     record = _wait_for_first_command(runs, proc, timeout_s=240)
-    time.sleep(1.5)  # into the approach move (3.5 s)
+    # the hand's pre-shape comes first (closure 0.7 at the mock's 0.7 per second: 1 s), then
+    # 1.5 s into the approach move (3.5 s)
+    time.sleep(2.5)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 128 + signum, err
