@@ -132,6 +132,33 @@ class PhysicalRun:
             title=title,
         )
 
+    def record_verdict(
+        self,
+        target_class: str,
+        runs: list[SegmentRun],
+        error: BaseException | None,
+        record: Any,
+        report: dict[str, Any],
+    ) -> Any:
+        """Finish, judge (:meth:`judge`) and write the verdict: ``report["sim_check"]``
+        (world ``physics``) and ``sim_check.json``, ``report["physics"]`` (:meth:`summary`)
+        and ``physics_timeline.csv`` in ``record``; returns the check. What ``run --world
+        physics`` and ``replay --world physics`` both write."""
+        self.finish()
+        check = self.judge(target_class, runs, error)
+        verdict = {"world": "physics", **check.to_dict()}
+        report["sim_check"] = verdict
+        report["physics"] = self.summary()
+        record.attempt(lambda: record.write_json("sim_check.json", verdict, key="sim_check"))
+        if self.recorder is not None:
+            timeline = self.recorder.timeline()
+            record.attempt(
+                lambda: record.write_with(
+                    "physics_timeline.csv", timeline.write_csv, key="timeline"
+                )
+            )
+        return check
+
     def summary(self) -> dict[str, Any]:
         """What the run record keeps of the world (plain values)."""
         out: dict[str, Any] = {

@@ -455,20 +455,10 @@ def _judge_physical(
     from yoeo_robot.simcheck import check_in_sim
 
     physical = state["physical"]
-    physical.finish()
     placed = state["capture"].truth.placed
-    check = physical.judge(res.task.target_class, runs, error)
+    check = physical.record_verdict(res.task.target_class, runs, error, record, report)
     kinematic = check_in_sim(res.task.target_class, placed, _as_kinematic(runs), res.robot.fk)
-    report["sim_check"] = {"world": "physics", **check.to_dict()}
     report["kinematic_check"] = kinematic.to_dict()
-    report["physics"] = physical.summary()
-    verdict = report["sim_check"]
-    record.attempt(lambda: record.write_json("sim_check.json", verdict, key="sim_check"))
-    if physical.recorder is not None:
-        timeline = physical.recorder.timeline()
-        record.attempt(
-            lambda: record.write_with("physics_timeline.csv", timeline.write_csv, key="timeline")
-        )
     state["physics_check"] = check
     return check
 

@@ -306,22 +306,6 @@ def physics_replay_world(run: RunInfo, plan: Any) -> tuple[Any, Any]:
     return res, scene
 
 
-def _judge_replay(physical, res, record, report, runs, error) -> None:
-    """The physics world's verdict of a replay (``sim_check.json``), its summary and its
-    timeline, as ``run --world physics`` writes them."""
-    physical.finish()
-    check = physical.judge(res.task.target_class, runs, error)
-    report["sim_check"] = {"world": "physics", **check.to_dict()}
-    report["physics"] = physical.summary()
-    verdict = report["sim_check"]
-    record.attempt(lambda: record.write_json("sim_check.json", verdict, key="sim_check"))
-    if physical.recorder is not None:
-        timeline = physical.recorder.timeline()
-        record.attempt(
-            lambda: record.write_with("physics_timeline.csv", timeline.write_csv, key="timeline")
-        )
-
-
 def replay_run(
     run_dir: str | Path,
     *,
@@ -409,7 +393,7 @@ def replay_run(
                     raise
                 finally:
                     report["execution"] = record_execution(record, runs, plan)
-                    _judge_replay(physical, res, record, report, runs, failure)
+                    physical.record_verdict(target_class, runs, failure, record, report)
             report["status"] = "ok"
             if report["sim_check"].get("success") is False:
                 check = report["sim_check"]
