@@ -89,48 +89,6 @@ def test_needs_a_simulated_clock():
 # ---------------------------------------------------------------------------- torque limit
 
 
-def _cabinet_with_drawer():
-    """A 0.5 x 0.4 x 0.3 m carcass, one drawer (front and open tray, 0.3 m travel) and a
-    mushroom knob on its front (object frame: front toward -y)."""
-    from yoeo_robot.synth.articulated import ObjectBuilder
-    from yoeo_robot.synth.furniture import DRAWER_R
-    from yoeo_robot.synth.shapes import box_lohi, cylinder, rotation_from_xz
-
-    W, D, H, t = 0.5, 0.4, 0.3, 0.015
-    b = ObjectBuilder("cabinet")
-    b.add_body(
-        box_lohi((-W / 2, -D / 2, 0), (-W / 2 + t, D / 2, H)),
-        box_lohi((W / 2 - t, -D / 2, 0), (W / 2, D / 2, H)),
-        box_lohi((-W / 2 + t, -D / 2, H - t), (W / 2 - t, D / 2, H)),
-        box_lohi((-W / 2 + t, -D / 2, 0), (W / 2 - t, D / 2, t)),
-        box_lohi((-W / 2 + t, D / 2 - t, t), (W / 2 - t, D / 2, H - t)),
-    )
-    fy0, fy1 = -D / 2 - 0.018, -D / 2
-    x0, x1, z0, z1 = -W / 2 + t + 0.005, W / 2 - t - 0.005, t + 0.005, H - t - 0.01
-    w, y1 = 0.012, fy1 + 0.33
-    drawer = b.add_part(
-        5,
-        "drawer",
-        [
-            box_lohi((-W / 2 + 0.003, fy0, 0.003), (W / 2 - 0.003, fy1, H - 0.003)),
-            box_lohi((x0, fy1, z0), (x1, y1, z0 + w)),
-            box_lohi((x0, fy1, z0 + w), (x0 + w, y1, z1)),
-            box_lohi((x1 - w, fy1, z0 + w), (x1, y1, z1)),
-            box_lohi((x0 + w, y1 - w, z0 + w), (x1 - w, y1, z1)),
-        ],
-        DRAWER_R,
-        limits=(0.0, 0.3),
-    )
-    stem, cap = 0.022, 0.01
-    knob = [
-        cylinder(0.007, stem, (0.0, fy0 - stem / 2, 0.2), axis=(0, -1, 0), sections=16),
-        cylinder(0.016, cap, (0.0, fy0 - stem - cap / 2, 0.2), axis=(0, -1, 0), sections=32),
-    ]
-    x, y = np.eye(3)[0], np.eye(3)[1]
-    b.add_part(2, "drawer_knob", knob, rotation_from_xz(x, -y), parent=drawer)
-    return b.build()
-
-
 def _pull_drawer(*, locked: bool):
     """Grasp the knob (scripted, on the world), close the hand and pull 0.15 m straight out
     along a planned Cartesian line, both through the physics driver; returns the world, the
@@ -141,12 +99,13 @@ def _pull_drawer(*, locked: bool):
     from yoeo_robot.planning.robot import load_robot
     from yoeo_robot.planning.timing import parametrize
     from yoeo_robot.sim.physics import scripted
+    from yoeo_robot.sim.physics.examples import cabinet_with_drawer
     from yoeo_robot.sim.world import PlacedObject, TableSpec
 
     robot = load_robot("j2n6s300")
     R = rotation_about(np.array([0.0, 0.0, 1.0]), -np.pi / 2)
     placed = PlacedObject(
-        _cabinet_with_drawer(), make_T(R, np.array([0.8, -0.25, 0.0])), -R[:, 1], 0
+        cabinet_with_drawer(), make_T(R, np.array([0.8, -0.25, 0.0])), -R[:, 1], 0
     )
     knob = placed.base_T_part(1)
     cap_centre = knob[:3, 3] + knob[:3, :3] @ [0.0, 0.0, placed.obj.parts[1].extents[2] / 2 - 0.005]
