@@ -47,6 +47,20 @@ shipped checkpoint was trained on), ``stereo`` (:class:`StereoNoise`) or ``mix``
 one of the two, at even odds)."""
 
 
+def _check_sensor_fields(model, name: str) -> None:
+    """What every sensor model's fields must be: each finite and >= 0, the grazing ramp
+    rising (unless it starts at 90 deg: off) and the range not empty; :class:`InputError`
+    naming ``name.field``."""
+    for f in fields(model):
+        value = float(getattr(model, f.name))
+        if not np.isfinite(value) or value < 0:
+            raise InputError(f"must be finite and >= 0, got {value}", key=f"{name}.{f.name}")
+    if model.grazing_full_deg <= model.grazing_start_deg and model.grazing_start_deg < 90:
+        raise InputError("must exceed grazing_start_deg", key=f"{name}.grazing_full_deg")
+    if model.max_range_m <= model.min_range_m:
+        raise InputError("must exceed min_range_m", key=f"{name}.max_range_m")
+
+
 @dataclass(frozen=True)
 class DepthNoise:
     """Parameters of the depth noise model (all lengths in metres).
@@ -77,16 +91,7 @@ class DepthNoise:
     max_range_m: float = 4.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if not np.isfinite(value) or value < 0:
-                raise InputError(
-                    f"must be finite and >= 0, got {value}", key=f"DepthNoise.{f.name}"
-                )
-        if self.grazing_full_deg <= self.grazing_start_deg and self.grazing_start_deg < 90:
-            raise InputError("must exceed grazing_start_deg", key="DepthNoise.grazing_full_deg")
-        if self.max_range_m <= self.min_range_m:
-            raise InputError("must exceed min_range_m", key="DepthNoise.max_range_m")
+        _check_sensor_fields(self, "DepthNoise")
 
     @classmethod
     def none(cls) -> DepthNoise:
@@ -233,20 +238,11 @@ class StereoNoise:
     max_range_m: float = 4.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = float(getattr(self, f.name))
-            if not np.isfinite(value) or value < 0:
-                raise InputError(
-                    f"must be finite and >= 0, got {value}", key=f"StereoNoise.{f.name}"
-                )
+        _check_sensor_fields(self, "StereoNoise")
         if self.baseline_m <= 0:
             raise InputError("must be > 0", key="StereoNoise.baseline_m")
         if self.speckle_cell_px < 1:
             raise InputError("must be >= 1", key="StereoNoise.speckle_cell_px")
-        if self.grazing_full_deg <= self.grazing_start_deg and self.grazing_start_deg < 90:
-            raise InputError("must exceed grazing_start_deg", key="StereoNoise.grazing_full_deg")
-        if self.max_range_m <= self.min_range_m:
-            raise InputError("must exceed min_range_m", key="StereoNoise.max_range_m")
 
     @classmethod
     def exact(cls) -> StereoNoise:
