@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-__all__ = ["CONTROL_RATE_HZ", "JointTrajectory"]
+__all__ = ["CONTROL_RATE_HZ", "JointTrajectory", "fade_offset"]
 
 CONTROL_RATE_HZ = 100.0  # Kinova Gen2 control loop: velocity points are streamed at 100 Hz
 
@@ -79,3 +79,25 @@ class JointTrajectory:
                 phase=phase,
                 phase_names=tuple(str(s) for s in data["phase_names"]),
             )
+
+
+def fade_offset(trajectory: JointTrajectory, offset_rad: np.ndarray) -> JointTrajectory:
+    """``trajectory`` started ``offset_rad`` (n,) away from its first sample and blended back
+    onto its own path by its end (a quintic smoothstep: the offset's velocity and
+    acceleration are zero at both ends). What follows a compliant motion that left the arm
+    off the planned path: the next move starts where the arm is and ends where it was
+    planned to."""
+    offset = np.asarray(offset_rad, float).reshape(1, -1)
+    T = trajectory.duration_s
+    if T <= 0.0:
+        return trajectory
+    s = (trajectory.t - trajectory.t[0]) / T
+    w = 1.0 - (10 * s**3 - 15 * s**4 + 6 * s**5)
+    dw = -(30 * s**2 - 60 * s**3 + 30 * s**4) / T
+    ddw = -(60 * s - 180 * s**2 + 120 * s**3) / T**2
+    return replace(
+        trajectory,
+        q=trajectory.q + w[:, None] * offset,
+        qd=trajectory.qd + dw[:, None] * offset,
+        qdd=trajectory.qdd + ddw[:, None] * offset,
+    )

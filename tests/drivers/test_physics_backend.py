@@ -89,10 +89,12 @@ def test_needs_a_simulated_clock():
 # ---------------------------------------------------------------------------- torque limit
 
 
-def _pull_drawer(*, locked: bool):
+def _pull_drawer(*, locked: bool, off_axis_deg: float = 0.0, compliance=None):
     """Grasp the knob (scripted, on the world), close the hand and pull 0.15 m straight out
-    along a planned Cartesian line, both through the physics driver; returns the world, the
-    driver and what the pull raised (None when it completed)."""
+    along a planned Cartesian line (turned ``off_axis_deg`` about the vertical from the
+    drawer's axis: an axis estimated wrong), both through the physics driver, with
+    ``compliance`` (a ComplianceConfig, or None: stiff); returns the world, the driver and
+    what the pull raised (None when it completed) and the execution log."""
     from yoeo_robot.geometry import make_T, rotation_about
     from yoeo_robot.planning.ik import solve_ik
     from yoeo_robot.planning.paths import follow_path, line_path
@@ -125,21 +127,22 @@ def _pull_drawer(*, locked: bool):
     arm.connect()
     grip = arm.close_gripper(mode="force")
     assert grip.contact  # the fingers stopped on the knob
+    direction = rotation_about(z, np.deg2rad(off_axis_deg)) @ placed.facing_base
     waypoints = follow_path(
-        robot, line_path(world.tool_pose(), placed.facing_base, 0.15), arm.joint_positions()
+        robot, line_path(world.tool_pose(), direction, 0.15), arm.joint_positions()
     )
     pull = parametrize(robot, waypoints, phase="contact", tool_speed_cap_mps=0.05).trajectory
     try:
-        arm.execute(pull)
+        log = arm.execute(pull, compliance=compliance)
     except Exception as exc:  # what the test looks at
-        return world, arm, exc
-    return world, arm, None
+        return world, arm, exc, getattr(exc, "log", None)
+    return world, arm, None, log
 
 
 def test_pulling_a_locked_drawer_trips_the_torque_limit():
     from yoeo_robot.drivers.errors import MotionFault
 
-    world, arm, raised = _pull_drawer(locked=True)
+    world, arm, raised, _ = _pull_drawer(locked=True)
     try:
         assert isinstance(raised, MotionFault)
         assert raised.reason == "torque" and raised.exit_code == 5
@@ -160,7 +163,7 @@ def test_pulling_a_locked_drawer_trips_the_torque_limit():
 
 
 def test_the_same_pull_opens_a_free_drawer_within_the_limit():
-    world, arm, raised = _pull_drawer(locked=False)
+    world, arm, raised, _ = _pull_drawer(locked=False)
     try:
         assert raised is None
         assert world.object_joint(0) > 0.1
@@ -196,3 +199,50 @@ def test_torque_limit_config_is_off_by_default_and_validated():
     )
     off = PhysicsDriverConfig(torque_limit_fraction=None)
     assert open_physics_driver(world, off).limits.max_torque_nm is None
+
+
+# ---------------------------------------------------------------------------- compliance
+
+
+def test_a_pull_off_the_drawer_axis_strains_stiff_and_completes_compliant():
+    """A pull 10 deg off the drawer's axis: the stiff arm pushes the drawer against its rail
+    until the torque limit stops it; with compliance the tool yields across its path and
+    the drawer comes out as far as on the axis, at the on-axis pull's torques."""
+    from yoeo_robot.drivers.config import ComplianceConfig
+    from yoeo_robot.drivers.errors import MotionFault
+
+    world, arm, raised, _ = _pull_drawer(locked=False, off_axis_deg=10.0)
+    try:
+        assert isinstance(raised, MotionFault) and raised.reason == "torque"
+        assert world.object_joint(0) < 0.08
+    finally:
+        arm.close()
+    world, arm, raised, log = _pull_drawer(
+        locked=False, off_axis_deg=10.0, compliance=ComplianceConfig()
+    )
+    try:
+        assert raised is None
+        assert world.object_joint(0) > 0.12
+        assert np.all(arm.peak_torque_nm < 0.75 * world.torque_limit)
+        info = log.compliance
+        assert info["active"] and not info["at_offset_bound"]
+        # sin(10 deg) * 0.15 m = 26 mm across the path, less what the fingers gave
+        assert 10.0 < info["offset_norm_mm"] < 40.0
+    finally:
+        arm.close()
+
+
+def test_compliance_does_not_give_way_to_a_locked_drawer():
+    """The force along the path is not yielded to: a locked drawer still trips the limit."""
+    from yoeo_robot.drivers.config import ComplianceConfig
+    from yoeo_robot.drivers.errors import MotionFault
+
+    world, arm, raised, _ = _pull_drawer(locked=True, compliance=ComplianceConfig())
+    try:
+        assert isinstance(raised, MotionFault) and raised.reason == "torque"
+        assert abs(world.object_joint(0)) < 1e-3
+        assert raised.log.compliance["active"]
+        assert raised.log.compliance["peak_force_n"] > 50.0
+        assert raised.log.compliance["offset_norm_mm"] < 5.0
+    finally:
+        arm.close()

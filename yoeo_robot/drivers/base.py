@@ -89,6 +89,9 @@ class JointState:
         fault: the arm's own fault report (e.g. ``joint 2 error``), None when healthy.
         torque: actuator torque per joint (n,) [N m] (Kinova's angular force), or None when
             the backend does not report it.
+        torque_gravity_free: the same less the arm's own gravity load (n,) [N m] (Kinova's
+            gravity-free angular force: what the world's contacts ask of the actuators), or
+            None; an execute with compliance needs it.
     """
 
     t: float
@@ -98,6 +101,7 @@ class JointState:
     fingers: np.ndarray | None = None
     fault: str | None = None
     torque: np.ndarray | None = None
+    torque_gravity_free: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -925,12 +929,22 @@ class ArmDriver(ABC):
         return sent
 
     def execute(
-        self, trajectory: JointTrajectory, *, kp_per_s: float | None = None
+        self,
+        trajectory: JointTrajectory,
+        *,
+        kp_per_s: float | None = None,
+        compliance: Any = None,
     ) -> ExecutionLog:
         """Stream ``trajectory`` at the control rate with position-feedback correction.
 
         Each cycle: read the arm, command ``qd_plan + kp * (q_plan - q_measured)`` clipped by
-        the safety caps, log. After the last sample the last pose is held until the error is
+        the safety caps, log. With ``compliance`` (a
+        :class:`~yoeo_robot.drivers.config.ComplianceConfig`, for a constrained motion) the
+        plan is offset each cycle by an :class:`~yoeo_robot.drivers.compliance.Admittance`
+        from the measured gravity-free torques: the tool yields to the force across its path
+        (bounded; the tracking, speed, joint and workspace checks apply to the offset plan).
+        A backend that reports no gravity-free torque runs the motion stiff (the log's
+        ``compliance`` says so). After the last sample the last pose is held until the error is
         under ``control.settle_tolerance_deg`` (at most ``control.settle_s``), then the arm
         is stopped (zero velocity and an emptied FIFO). A motion that ends early (a fault, a
         stop signal, :meth:`stop`) ends with the readings taken after the stop until the arm
@@ -958,7 +972,7 @@ class ArmDriver(ABC):
             try:
                 self._looping = True
                 try:
-                    status, message = self._run(trajectory, kp, cursor)
+                    status, message = self._run(trajectory, kp, cursor, compliance)
                 finally:
                     self._looping = False
             except (_Interrupt, KeyboardInterrupt):
@@ -990,10 +1004,30 @@ class ArmDriver(ABC):
                 raise self._interrupted(cursor, "during the final stop")
         return cursor.log.build(status, message, stop_check=stop_check)
 
-    def _run(self, trajectory: JointTrajectory, kp: float, cursor: _Cursor) -> tuple[str, str]:
+    def _admittance(self, compliance: Any, trajectory: JointTrajectory, cursor: _Cursor):
+        """The motion's admittance, or None (with the reason in the log) when it cannot run."""
+        if compliance is None or not getattr(compliance, "enabled", False):
+            return None
+        assert cursor.log is not None
+        if self.limits.fk is None:
+            cursor.log.compliance = {"active": False, "why": "no forward kinematics"}
+            return None
+        if not self.reports_torque:
+            cursor.log.compliance = {"active": False, "why": "the backend reports no torque"}
+            return None
+        from yoeo_robot.drivers.compliance import Admittance
+
+        admittance = Admittance(compliance, self.limits.fk, trajectory, self.control_period_s)
+        cursor.log.compliance = admittance
+        return admittance
+
+    def _run(
+        self, trajectory: JointTrajectory, kp: float, cursor: _Cursor, compliance: Any = None
+    ) -> tuple[str, str]:
         clock = self.clock
         log = cursor.log
         assert log is not None
+        admittance = self._admittance(compliance, trajectory, cursor)
         period = self.control_period_s
         dt = trajectory.dt
         last = len(trajectory) - 1
@@ -1054,6 +1088,17 @@ class ArmDriver(ABC):
             else:
                 i = last
                 q_plan, qd_plan, phase = trajectory.q[last], np.zeros(self.n_joints), PHASE_SETTLE
+            if admittance is not None:
+                if state.torque_gravity_free is None:
+                    log.compliance = {"active": False, "why": "no gravity-free torque read"}
+                    admittance = None
+                else:
+                    if phase == PHASE_TRACK:
+                        rate = admittance.update(state.q, qd_plan, state.torque_gravity_free)
+                        qd_plan = qd_plan + rate
+                    q_plan = q_plan + admittance.dq
+                    cursor.q_plan = q_plan
+            if phase == PHASE_SETTLE:
                 err = np.abs(q_plan - state.q)
                 if err.max() <= settle_tol or tau > duration + settle_s:
                     self._log_row(

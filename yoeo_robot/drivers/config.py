@@ -20,6 +20,7 @@ from yoeo_robot.errors import ConfigError
 
 __all__ = [
     "DRIVER_TYPES",
+    "ComplianceConfig",
     "ControlConfig",
     "DriverConfig",
     "DriverConfigBase",
@@ -124,12 +125,25 @@ class SafetyConfig(StrictModel):
         return self
 
 
+class ComplianceConfig(StrictModel):
+    """Admittance on a task's constrained motion (the hand holding the part): the tool
+    yields to the force across its planned path (:mod:`yoeo_robot.drivers.compliance`).
+    Needs a backend that reports gravity-free joint torques; elsewhere the motion is stiff."""
+
+    enabled: bool = True
+    gain_mm_s_per_n: float = Field(2.0, ge=0.0, le=20.0)
+    deadband_n: float = Field(3.0, ge=0.0, le=50.0)
+    max_offset_mm: float = Field(40.0, ge=0.0, le=100.0)
+    max_speed_mm_s: float = Field(30.0, gt=0.0, le=100.0)
+
+
 class ControlConfig(StrictModel):
     """The 100 Hz streaming loop: velocity = planned qd + kp * (planned q - measured q)."""
 
     kp_per_s: float = Field(6.0, ge=0.0, le=30.0)
     settle_s: float = Field(0.5, ge=0.0, le=5.0)
     settle_tolerance_deg: float = Field(0.05, gt=0.0, le=5.0)
+    compliance: ComplianceConfig = Field(default_factory=ComplianceConfig)
 
 
 class GripperConfig(StrictModel):

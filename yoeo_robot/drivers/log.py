@@ -60,6 +60,7 @@ class ExecutionLog:
     message: str
     backend: str
     stop_check: dict[str, Any] | None = None
+    compliance: dict[str, Any] | None = None
 
     def __len__(self) -> int:
         return len(self.t)
@@ -103,6 +104,7 @@ class ExecutionLog:
             "lateness_ms_p50": float(np.percentile(late_ms, 50)) if len(self) else 0.0,
             "lateness_ms_p99": float(np.percentile(late_ms, 99)) if len(self) else 0.0,
             "stop_check": self.stop_check,
+            "compliance": self.compliance,
         }
 
     def save_npz(self, path: str | Path) -> None:
@@ -115,12 +117,14 @@ class ExecutionLog:
             message=np.array(self.message),
             backend=np.array(self.backend),
             stop_check=np.array("" if self.stop_check is None else json.dumps(self.stop_check)),
+            compliance=np.array("" if self.compliance is None else json.dumps(self.compliance)),
         )
 
     @classmethod
     def load_npz(cls, path: str | Path) -> ExecutionLog:
         with np.load(path, allow_pickle=False) as data:
             check = str(data["stop_check"]) if "stop_check" in data.files else ""
+            comp = str(data["compliance"]) if "compliance" in data.files else ""
             return cls(
                 **{k: data[k] for k in _LOG_ARRAYS},
                 period_s=float(data["period_s"]),
@@ -128,6 +132,7 @@ class ExecutionLog:
                 message=str(data["message"]),
                 backend=str(data["backend"]),
                 stop_check=json.loads(check) if check else None,
+                compliance=json.loads(comp) if comp else None,
             )
 
     def to_csv(self, path: str | Path) -> None:
@@ -184,6 +189,7 @@ class LogBuilder:
         self.period_s = period_s
         self.backend = backend
         self.rows: dict[str, list[Any]] = {k: [] for k in _LOG_ARRAYS}
+        self.compliance: Any = None  # a dict, or an object with summary(), for the log
 
     def add(self, **values: Any) -> None:
         for k in _LOG_ARRAYS:
@@ -217,4 +223,10 @@ class LogBuilder:
             message=message,
             backend=self.backend,
             stop_check=stop_check,
+            compliance=self._compliance(),
         )
+
+    def _compliance(self) -> dict[str, Any] | None:
+        if self.compliance is None or isinstance(self.compliance, dict):
+            return self.compliance
+        return {"active": True, **self.compliance.summary()}

@@ -138,6 +138,7 @@ class PhysicsArm(ArmDriver):
             seq=self._ticks,
             fingers=self._closure(),
             torque=w.arm_torque,
+            torque_gravity_free=w.arm_gravity_free_torque,
         )
 
     def _send_velocity(self, qd: np.ndarray) -> np.ndarray:

@@ -119,6 +119,8 @@ class Segment:
         closure: the closure an ``open`` goes to (the task's pre-shape; ``None``: fully
             open).
         phase: ``approach`` / ``contact`` / ``retreat`` for moves.
+        compliant: the move is a constrained motion of the held part: the driver may let the
+            tool yield to the force across its path (``control.compliance``).
     """
 
     kind: str
@@ -128,6 +130,7 @@ class Segment:
     command: str | None = None
     phase: str | None = None
     closure: float | None = None
+    compliant: bool = False
 
     @property
     def duration_s(self) -> float:
@@ -547,7 +550,10 @@ def _time_and_check(
                     obstacle_name=what,
                 )
         clock += timed.trajectory.duration_s
-        segments.append(Segment("move", name, description, timed.trajectory, phase=phase))
+        held = name == "motion" and gripper.at_grasp == "close"
+        segments.append(
+            Segment("move", name, description, timed.trajectory, phase=phase, compliant=held)
+        )
         ratios.extend([timed.max_velocity_ratio, timed.max_acceleration_ratio])
         reports.append(report)
 

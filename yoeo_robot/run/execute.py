@@ -24,6 +24,7 @@ import numpy as np
 
 from yoeo_robot.planning.planner import TaskPlan
 from yoeo_robot.simcheck import ExecutedSegment
+from yoeo_robot.trajectory import fade_offset
 
 __all__ = ["SegmentRun", "check_plan_safety", "execute_plan", "status_of_error"]
 
@@ -116,6 +117,22 @@ def _gripper_dict(state: Any) -> dict[str, Any]:
     }
 
 
+def _compliance(arm: Any) -> Any:
+    """The arm's compliance settings for a held part's motion (None: off)."""
+    control = getattr(getattr(arm, "config", None), "control", None)
+    compliance = getattr(control, "compliance", None)
+    return compliance if compliance is not None and compliance.enabled else None
+
+
+def _offset_left(log: Any) -> np.ndarray | None:
+    """The joint offset a compliant motion ended with (None: none)."""
+    info = getattr(log, "compliance", None)
+    if not info or not info.get("active") or "joint_offset_rad" not in info:
+        return None
+    offset = np.asarray(info["joint_offset_rad"], float)
+    return offset if np.any(offset != 0.0) else None
+
+
 def execute_plan(
     arm: Any,
     plan: TaskPlan,
@@ -134,6 +151,7 @@ def execute_plan(
     refusals exit 4) after appending the partial segment, with its log when there is one.
     """
     first = True
+    offset: np.ndarray | None = None  # where a compliant motion left the arm off the plan
     for index, seg in enumerate(plan.segments):
         if first and on_first_command is not None:
             on_first_command()
@@ -145,8 +163,15 @@ def execute_plan(
         try:
             if seg.kind == "move":
                 assert seg.trajectory is not None
-                run.log = arm.execute(seg.trajectory)
+                trajectory = seg.trajectory
+                if offset is not None:
+                    trajectory = fade_offset(trajectory, offset)
+                    run.extra["faded_offset_deg"] = np.round(np.rad2deg(offset), 3).tolist()
+                    offset = None
+                compliance = _compliance(arm) if seg.compliant else None
+                run.log = arm.execute(trajectory, compliance=compliance)
                 run.status = run.log.status
+                offset = _offset_left(run.log)
             elif seg.command == "open":
                 closure = 0.0 if seg.closure is None else float(seg.closure)
                 run.gripper = _gripper_dict(arm.open_gripper(closure=closure))

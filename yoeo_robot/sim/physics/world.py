@@ -225,6 +225,13 @@ class PhysicsWorld:
         return self.data.qfrc_actuator[self._arm_dof].copy()
 
     @property
+    def arm_gravity_free_torque(self) -> np.ndarray:
+        """The actuator torque less the arm's gravity and velocity (bias) forces (6,) [N m]:
+        what contacts and accelerations ask of the actuators (Kinova's gravity-free angular
+        force)."""
+        return self.data.qfrc_actuator[self._arm_dof] - self.data.qfrc_bias[self._arm_dof]
+
+    @property
     def finger_q(self) -> np.ndarray:
         """Finger joint angles [rad] (0 open)."""
         return self.data.qpos[self._finger_qpos].copy()

@@ -1,0 +1,129 @@
+"""Admittance on a constrained motion (yoeo_robot.drivers.compliance) and the offset fade."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from driver_helpers import make_arm, move
+
+from yoeo_robot.drivers.compliance import Admittance, numeric_tool_jacobian, wrench_from_torque
+from yoeo_robot.drivers.config import ComplianceConfig
+from yoeo_robot.planning.robot import load_robot
+from yoeo_robot.trajectory import JointTrajectory, fade_offset
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot("j2n6s300")
+
+
+def _line_trajectory(robot, q0, direction, distance=0.1, duration=2.0):
+    """A joint trajectory whose tool moves ``distance`` along ``direction`` (small, so the
+    joint-space line is near straight in Cartesian space)."""
+    J = robot.tool_jacobian(q0, local=False)
+    dq = np.linalg.lstsq(J, np.concatenate([direction * distance, np.zeros(3)]), rcond=None)[0]
+    t = np.arange(0.0, duration + 1e-9, 0.01)
+    s = t / duration
+    q = q0 + np.outer(s, dq)
+    qd = np.tile(dq / duration, (len(t), 1))
+    return JointTrajectory(t=t, q=q, qd=qd, qdd=np.zeros_like(q))
+
+
+def test_numeric_jacobian_matches_pinocchio(robot):
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        q = robot.home_q + rng.normal(0.0, 0.3, 6)
+        np.testing.assert_allclose(
+            numeric_tool_jacobian(robot.fk, q), robot.tool_jacobian(q, local=False), atol=1e-6
+        )
+
+
+def test_wrench_from_torque_inverts_the_static_balance(robot):
+    J = robot.tool_jacobian(robot.home_q, local=False)
+    wrench = np.array([3.0, -7.0, 12.0, 0.4, -0.2, 0.1])
+    tau = -J.T @ wrench  # what the actuators hold against that wrench at rest
+    np.testing.assert_allclose(wrench_from_torque(J, tau), wrench, atol=2e-3)  # damped
+
+
+def _torque_for(robot, q, force):
+    J = robot.tool_jacobian(q, local=False)
+    return -J.T @ np.concatenate([force, np.zeros(3)])
+
+
+def test_yields_across_the_path_not_along_it(robot):
+    x = np.array([1.0, 0.0, 0.0])
+    traj = _line_trajectory(robot, robot.home_q, x)
+    config = ComplianceConfig(gain_mm_s_per_n=2.0, deadband_n=3.0)
+    adm = Admittance(config, robot.fk, traj, 0.01)
+    q, qd = traj.q[10], traj.qd[10]
+    along = robot.tool_jacobian(q, local=False)[:3] @ qd
+    along /= np.linalg.norm(along)  # the planned tool direction there (about x)
+    assert along @ x > 0.99
+    y = np.array([0.0, 1.0, 0.0])
+    across = y - (y @ along) * along
+    across /= np.linalg.norm(across)
+    # 20 N along the path (a drawer that resists): no yield
+    rate = adm.update(q, qd, _torque_for(robot, q, 20.0 * along))
+    assert np.allclose(rate, 0.0) and np.allclose(adm.offset, 0.0)
+    # 2 N across (inside the dead band): no yield
+    assert np.allclose(adm.update(q, qd, _torque_for(robot, q, 2.0 * across)), 0.0)
+    # 13 N across plus 20 N along: 2 mm/s per newton over the dead band, across only
+    for _ in range(100):
+        adm.update(q, qd, _torque_for(robot, q, 13.0 * across + 20.0 * along))
+    np.testing.assert_allclose(adm.offset, 0.02 * across, atol=2e-4)
+    # the joint offset moves the tool by that offset (orientation kept)
+    moved = robot.fk(q + adm.dq)
+    np.testing.assert_allclose(moved[:3, 3] - robot.fk(q)[:3, 3], adm.offset, atol=1.5e-3)
+    np.testing.assert_allclose(moved[:3, :3], robot.fk(q)[:3, :3], atol=2e-3)
+    assert adm.summary()["peak_across_n"] == pytest.approx(13.0, abs=0.05)
+
+
+def test_offset_and_its_speed_are_bounded(robot):
+    x = np.array([1.0, 0.0, 0.0])
+    traj = _line_trajectory(robot, robot.home_q, x)
+    config = ComplianceConfig(gain_mm_s_per_n=20.0, max_offset_mm=10.0, max_speed_mm_s=5.0)
+    adm = Admittance(config, robot.fk, traj, 0.01)
+    q, qd = traj.q[10], traj.qd[10]
+    tau = _torque_for(robot, q, np.array([0.0, 0.0, 100.0]))
+    adm.update(q, qd, tau)
+    assert np.linalg.norm(adm.offset) == pytest.approx(5e-5, rel=1e-6)  # 5 mm/s for 10 ms
+    for _ in range(1000):
+        adm.update(q, qd, tau)
+    assert np.linalg.norm(adm.offset) <= 0.010 + 1e-9
+    assert adm.summary()["at_offset_bound"]
+
+
+def test_a_backend_without_torque_runs_the_motion_stiff():
+    arm = make_arm()
+    try:
+        log = arm.execute(move(arm, [5, 0, 0, 0, 0, 0]), compliance=ComplianceConfig())
+        assert log.status == "completed"
+        assert log.compliance == {"active": False, "why": "the backend reports no torque"}
+        assert log.summary()["compliance"]["active"] is False
+    finally:
+        arm.close()
+
+
+def test_compliance_is_on_by_default_and_validated():
+    from pydantic import ValidationError
+
+    from yoeo_robot.drivers.config import ControlConfig
+
+    assert ControlConfig().compliance.enabled
+    with pytest.raises(ValidationError):
+        ComplianceConfig(max_offset_mm=-1.0)
+    with pytest.raises(ValidationError):
+        ComplianceConfig(stiffness=3.0)
+
+
+def test_fade_offset_starts_off_the_plan_and_ends_on_it(robot):
+    traj = _line_trajectory(robot, robot.home_q, np.array([0.0, 0.0, 1.0]))
+    offset = np.deg2rad([1.0, -2.0, 0.5, 0.0, 3.0, -1.0])
+    faded = fade_offset(traj, offset)
+    np.testing.assert_allclose(faded.q[0], traj.q[0] + offset, atol=1e-12)
+    np.testing.assert_allclose(faded.q[-1], traj.q[-1], atol=1e-12)
+    np.testing.assert_allclose(faded.qd[[0, -1]], traj.qd[[0, -1]], atol=1e-12)
+    # its velocity is the derivative of its positions
+    np.testing.assert_allclose(
+        np.gradient(faded.q, traj.dt, axis=0)[5:-5], faded.qd[5:-5], atol=1e-4
+    )
