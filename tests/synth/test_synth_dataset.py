@@ -256,3 +256,39 @@ def test_cli_breadth_options(tmp_path):
     params = json.loads(result.stdout)["index"]["parameters"]
     assert (params["sensor"], params["occluder"]) == ("stereo", 1.0)
     assert "variety" not in params
+
+
+def test_an_empty_view_is_drawn_again(tmp_path, monkeypatch):
+    """A view whose camera looked past the object (no depth near it) is drawn again from
+    its own stream, instead of stopping the dataset; a view empty every time still stops
+    it, naming the object."""
+    import yoeo_robot.synth.dataset as dataset
+    from yoeo_robot.errors import RuntimeFailure
+    from yoeo_robot.synth.render import EmptyView
+
+    real = dataset.render_view
+    calls = {"n": 0}
+
+    def first_empty(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 1:
+            raise EmptyView("the cabinet view has no depth returns near the object")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(dataset, "render_view", first_empty)
+    result = generate_dataset(_config(objects=1, views=2), tmp_path / "a")
+    assert result.index["totals"]["views"] == 2 and calls["n"] == 3
+    again = generate_dataset(_config(objects=1, views=2), tmp_path / "b")  # no empty view
+    first = sorted((tmp_path / "a").rglob("*.npz"))
+    second = sorted((tmp_path / "b").rglob("*.npz"))
+    # the redrawn view differs from the first draw; the other view is the same bytes
+    same = [p.read_bytes() == q.read_bytes() for p, q in zip(first, second, strict=True)]
+    assert same == [False, True]
+    assert again.index["totals"]["views"] == 2
+
+    def always_empty(*args, **kwargs):
+        raise EmptyView("the cabinet view has no depth returns near the object")
+
+    monkeypatch.setattr(dataset, "render_view", always_empty)
+    with pytest.raises(RuntimeFailure, match="no depth returns"):
+        generate_dataset(_config(objects=1, views=1), tmp_path / "c")

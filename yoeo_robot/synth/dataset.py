@@ -44,7 +44,7 @@ from yoeo_robot.synth.objects import (
     categories_with,
     generate_object,
 )
-from yoeo_robot.synth.render import GENERATOR, render_view, sample_camera_pose
+from yoeo_robot.synth.render import GENERATOR, EmptyView, render_view, sample_camera_pose
 from yoeo_robot.synth.sampling import SAMPLING_METHODS
 
 __all__ = [
@@ -78,6 +78,8 @@ no farther than 3 times the distance at which the object fills the view)."""
 NO_TABLE_ELEVATION_DEG = (-25.0, 70.0)
 """Elevation range of a wide view without a table (a wall cabinet is seen from below too)."""
 NO_TABLE_PROBABILITY = 0.125
+VIEW_ATTEMPTS = 4
+"""Draws of a view before an empty one (no depth near the object) stops the dataset."""
 
 
 @dataclass(frozen=True)
@@ -284,45 +286,26 @@ def _make_object(config: SynthConfig, out_dir: Path, index: int, threads: int) -
         camera: dict[str, Any] = dict(WIDE_CAMERA) if wide else {}
         if wide and not table:
             camera["elevation_deg"] = NO_TABLE_ELEVATION_DEG
-        obj.sample_joint_states(view_rng, config.closed)
-        world_T_camera = sample_camera_pose(obj, view_rng, intrinsics=config.intrinsics, **camera)
-        description = obj.describe()
-        extra_meta: dict[str, Any] = {}
-        if not config.classic:
-            extra_meta = {
-                "variety": config.variety,
-                "sensor": "stereo" if stereo else "classic",
-                "table": table,
-            }
-        scene = render_view(
-            obj,
-            world_T_camera,
-            config.intrinsics,
-            view_rng,
-            noise=config.stereo if stereo else config.noise,
-            table=table,
-            distractors=config.distractors if table else 0,
-            occluder=occluder,
-            n_points=config.n_points,
-            sampling=config.sampling,
-            crop_margin_m=config.crop_margin_m,
-            threads=threads,
-            meta={
-                "seed": config.seed,
-                "object_index": index,
-                "view": view,
-                "split": split,
-                "category": category,
-                "required_class": require,
-                "parts": [
-                    {k: p[k] for k in ("name", "class_name", "parent", "limits")}
-                    for p in description["parts"]
-                ],
-                "params": description["params"],
-                "version": __version__,
-                **extra_meta,
-            },
-        )
+        for attempt in range(VIEW_ATTEMPTS):
+            if attempt:
+                # an empty view (the camera looked past the object): draw the view again
+                view_rng = np.random.default_rng([config.seed, index, view + 1, 100 + attempt])
+            try:
+                scene = _render_one(
+                    config,
+                    obj,
+                    (index, view, split, category, require),
+                    camera,
+                    view_rng,
+                    table=table,
+                    stereo=stereo,
+                    occluder=occluder,
+                    threads=threads,
+                )
+                break
+            except EmptyView:
+                if attempt == VIEW_ATTEMPTS - 1:
+                    raise
         rel = f"{split}/{category}_{index:05d}_{view:02d}.npz"
         write_scene(out_dir / rel, scene)
         files.append(rel)
@@ -339,6 +322,63 @@ def _make_object(config: SynthConfig, out_dir: Path, index: int, threads: int) -
         ):
             stats["classes"][CLASS_NAMES[cid]]["views"] += 1
     return _ObjectResult(index, split, category, tuple(files), stats)
+
+
+def _render_one(
+    config: SynthConfig,
+    obj: Any,
+    which: tuple[int, int, str, str, Any],
+    camera: dict[str, Any],
+    view_rng: np.random.Generator,
+    *,
+    table: bool,
+    stereo: bool,
+    occluder: bool,
+    threads: int,
+):
+    """One view of ``obj`` (``which``: object index, view, split, category, required
+    class): joint states, camera pose, render, labelled scene."""
+    index, view, split, category, require = which
+    obj.sample_joint_states(view_rng, config.closed)
+    world_T_camera = sample_camera_pose(obj, view_rng, intrinsics=config.intrinsics, **camera)
+    description = obj.describe()
+    extra_meta: dict[str, Any] = {}
+    if not config.classic:
+        extra_meta = {
+            "variety": config.variety,
+            "sensor": "stereo" if stereo else "classic",
+            "table": table,
+        }
+    scene = render_view(
+        obj,
+        world_T_camera,
+        config.intrinsics,
+        view_rng,
+        noise=config.stereo if stereo else config.noise,
+        table=table,
+        distractors=config.distractors if table else 0,
+        occluder=occluder,
+        n_points=config.n_points,
+        sampling=config.sampling,
+        crop_margin_m=config.crop_margin_m,
+        threads=threads,
+        meta={
+            "seed": config.seed,
+            "object_index": index,
+            "view": view,
+            "split": split,
+            "category": category,
+            "required_class": require,
+            "parts": [
+                {k: p[k] for k in ("name", "class_name", "parent", "limits")}
+                for p in description["parts"]
+            ],
+            "params": description["params"],
+            "version": __version__,
+            **extra_meta,
+        },
+    )
+    return scene
 
 
 def _worker(task: tuple[SynthConfig, str, int, int]) -> _ObjectResult:

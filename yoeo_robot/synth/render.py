@@ -39,6 +39,7 @@ from yoeo_robot.synth.shapes import box_lohi, cylinder, sphere
 
 __all__ = [
     "GENERATOR",
+    "EmptyView",
     "PartArrays",
     "RGBDFrame",
     "frame_to_scene",
@@ -60,6 +61,11 @@ def _rotate(vectors: np.ndarray, R: np.ndarray) -> np.ndarray:
     """``vectors @ R.T`` for (N,3) arrays by columns: a threaded BLAS product of this shape
     is slow on a busy CPU, three scaled adds are not."""
     return vectors[:, 0:1] * R[:, 0] + vectors[:, 1:2] * R[:, 1] + vectors[:, 2:3] * R[:, 2]
+
+
+class EmptyView(RuntimeFailure):
+    """A rendered view with no depth returns near the object (the camera pointed past it,
+    or everything out of the sensor's range)."""
 
 
 @dataclass(frozen=True)
@@ -501,7 +507,7 @@ def frame_to_scene(
         inside = np.all((world >= lo) & (world <= hi), axis=1)
         idx, points = idx[inside], points[inside]
     if len(points) == 0:
-        raise RuntimeFailure(
+        raise EmptyView(
             f"the {frame.meta.get('category', 'object')} view has no depth returns near the "
             "object (camera pointing away, or everything out of range)"
         )
