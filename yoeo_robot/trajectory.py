@@ -6,7 +6,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-__all__ = ["CONTROL_RATE_HZ", "JointTrajectory", "fade_offset"]
+__all__ = ["CONTROL_RATE_HZ", "JointTrajectory", "fade_offset", "shift_offset"]
 
 CONTROL_RATE_HZ = 100.0  # Kinova Gen2 control loop: velocity points are streamed at 100 Hz
 
@@ -101,3 +101,9 @@ def fade_offset(trajectory: JointTrajectory, offset_rad: np.ndarray) -> JointTra
         qd=trajectory.qd + dw[:, None] * offset,
         qdd=trajectory.qdd + ddw[:, None] * offset,
     )
+
+
+def shift_offset(trajectory: JointTrajectory, offset_rad: np.ndarray) -> JointTrajectory:
+    """``trajectory`` moved by ``offset_rad`` (n,) at every sample: a held part's motion
+    after the grasp ended off its plan (the hand holds the part where it is)."""
+    return replace(trajectory, q=trajectory.q + np.asarray(offset_rad, float).reshape(1, -1))

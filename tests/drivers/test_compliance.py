@@ -127,3 +127,104 @@ def test_fade_offset_starts_off_the_plan_and_ends_on_it(robot):
     np.testing.assert_allclose(
         np.gradient(faded.q, traj.dt, axis=0)[5:-5], faded.qd[5:-5], atol=1e-4
     )
+
+
+def test_contact_guard_triggers_on_the_force_grown_since_the_start(robot):
+    from yoeo_robot.drivers.compliance import ContactGuard
+    from yoeo_robot.drivers.config import ContactGuardConfig
+
+    x = np.array([1.0, 0.0, 0.0])
+    traj = _line_trajectory(robot, robot.home_q, x, distance=0.1)
+    guard = ContactGuard(ContactGuardConfig(force_n=8.0, max_short_mm=30.0), robot.fk, traj)
+    q = traj.q[100]  # halfway
+    short_mm = 1000.0 * np.linalg.norm(robot.fk(traj.q[-1])[:3, 3] - robot.fk(q)[:3, 3])
+    assert 40.0 < short_mm < 60.0
+    # a steady 20 N at the start (a preload, a gravity model's error) is the baseline
+    preload = _torque_for(robot, q, np.array([0.0, 0.0, 20.0]))
+    for _ in range(5):
+        assert not guard.update(q, preload)
+    assert not guard.update(q, _torque_for(robot, q, np.array([-6.0, 0.0, 20.0])))
+    assert guard.update(q, _torque_for(robot, q, np.array([-9.0, 0.0, 20.0])))
+    assert guard.hit["force_n"] == pytest.approx(9.0, abs=0.05)
+    assert guard.hit["short_mm"] == pytest.approx(short_mm, abs=0.1)
+    assert not guard.hit["at_grasp"]
+    near = ContactGuard(ContactGuardConfig(max_short_mm=60.0), robot.fk, traj)
+    for _ in range(5):
+        near.update(q, preload)
+    assert near.update(q, _torque_for(robot, q, np.array([-9.0, 0.0, 20.0])))
+    assert near.hit["at_grasp"] and near.summary()["triggered"]
+
+
+def _reach_into_the_front(max_short_mm: float | None):
+    """The open hand driven straight at the cabinet's drawer front, planned to end 5 cm
+    inside it, with the contact guard on (``max_short_mm``)."""
+    from yoeo_robot.drivers.config import ContactGuardConfig
+    from yoeo_robot.drivers.physics import open_physics_driver
+    from yoeo_robot.geometry import make_T, rotation_about
+    from yoeo_robot.planning.ik import solve_ik
+    from yoeo_robot.planning.paths import follow_path, line_path
+    from yoeo_robot.planning.timing import parametrize
+    from yoeo_robot.sim.physics import PhysicsWorld
+    from yoeo_robot.sim.physics.examples import cabinet_with_drawer
+    from yoeo_robot.sim.world import PlacedObject, TableSpec
+
+    robot = load_robot("j2n6s300")
+    R = rotation_about(np.array([0.0, 0.0, 1.0]), -np.pi / 2)
+    placed = PlacedObject(
+        cabinet_with_drawer(), make_T(R, np.array([0.8, -0.25, 0.0])), -R[:, 1], 0
+    )
+    approach = -placed.facing_base
+    z = np.array([0.0, 0.0, 1.0])
+    knob = placed.base_T_part(1)
+    cap = knob[:3, 3] + knob[:3, :3] @ [0.0, 0.0, placed.obj.parts[1].extents[2] / 2 - 0.005]
+    # 12 cm beside the knob, 5 cm behind the front (the cap's centre stands 2.7 cm proud)
+    end = cap + 0.12 * np.cross(approach, z) + (0.027 + 0.05) * approach
+    R_tool = np.column_stack([z, np.cross(approach, z), approach])
+    start = make_T(R_tool, end - 0.25 * approach)
+    world = PhysicsWorld.build(
+        placed=placed, table=TableSpec(), arm_q=solve_ik(robot, start, robot.home_q).q
+    )
+    arm = open_physics_driver(world)
+    arm.connect()
+    waypoints = follow_path(
+        robot, line_path(world.tool_pose(), approach, 0.25), arm.joint_positions()
+    )
+    reach = parametrize(robot, waypoints, phase="contact", tool_speed_cap_mps=0.05).trajectory
+    guard = None if max_short_mm is None else ContactGuardConfig(max_short_mm=max_short_mm)
+    try:
+        return world, arm, arm.execute(reach, guard=guard), None
+    except Exception as exc:  # what the test looks at
+        return world, arm, getattr(exc, "log", None), exc
+
+
+def test_a_reach_into_a_surface_stops_at_contact():
+    """Unguarded, the hand drives into the drawer front until a joint's torque limit stops
+    it; guarded, the reach ends at 8 N more than at its start: a strike (exit 5, reason
+    contact) 5 cm short of the plan's end, the grasp when that is within max_short_mm."""
+    from yoeo_robot.drivers.errors import MotionFault
+
+    world, arm, log, raised = _reach_into_the_front(None)
+    try:
+        assert isinstance(raised, MotionFault) and raised.reason == "torque"
+        strained = arm.peak_torque_nm / world.torque_limit
+    finally:
+        arm.close()
+    world, arm, log, raised = _reach_into_the_front(30.0)
+    try:
+        assert isinstance(raised, MotionFault) and raised.reason == "contact"
+        assert raised.exit_code == 5 and "before the end of the reach" in str(raised)
+        assert log.guard["triggered"] and not log.guard["at_grasp"]
+        assert 30.0 < log.guard["short_mm"] < 70.0
+        assert np.max(arm.peak_torque_nm / world.torque_limit) < 0.5 * np.max(strained)
+    finally:
+        arm.close()
+    world, arm, log, raised = _reach_into_the_front(120.0)
+    try:
+        assert raised is None and log.status == "completed"
+        assert log.message.startswith("completed at contact")
+        assert log.guard["at_grasp"]
+        arm.clock.sleep(0.5)  # stopped: it comes to rest, not pressing on
+        assert np.abs(arm.joint_velocities()).max() < arm.limits.rest_speed_rad_s
+        assert np.all(np.abs(arm.joint_torques()) < 0.5 * world.torque_limit)
+    finally:
+        arm.close()

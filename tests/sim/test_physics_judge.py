@@ -108,6 +108,12 @@ def test_a_torque_stop_is_over_torque_in_the_motion_and_a_collision_before_it():
         "slider_drawer", placed, [0.0], [0.0], aimed_part=0, stop_reason="torque"
     )
     assert (blocked.success, blocked.category) == (False, "collided")
+    # the contact guard's stop short of the grasp is a strike too
+    struck = judge_physical(
+        "slider_drawer", placed, [0.0], [0.0], aimed_part=0, stop_reason="contact"
+    )
+    assert (struck.success, struck.category) == (False, "collided")
+    assert "at contact short of the grasp" in struck.message
 
 
 def test_revolute_parts_are_judged_in_degrees():

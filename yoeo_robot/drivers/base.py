@@ -934,6 +934,7 @@ class ArmDriver(ABC):
         *,
         kp_per_s: float | None = None,
         compliance: Any = None,
+        guard: Any = None,
     ) -> ExecutionLog:
         """Stream ``trajectory`` at the control rate with position-feedback correction.
 
@@ -944,7 +945,11 @@ class ArmDriver(ABC):
         from the measured gravity-free torques: the tool yields to the force across its path
         (bounded; the tracking, speed, joint and workspace checks apply to the offset plan).
         A backend that reports no gravity-free torque runs the motion stiff (the log's
-        ``compliance`` says so). After the last sample the last pose is held until the error is
+        ``compliance`` says so). With ``guard`` (a
+        :class:`~yoeo_robot.drivers.config.ContactGuardConfig`, for a reach onto a grasp) the
+        move ends at contact: completed when the force on the tool grew by the guard's figure
+        within its distance of the plan's end, a :class:`MotionFault` (reason ``contact``)
+        further out. After the last sample the last pose is held until the error is
         under ``control.settle_tolerance_deg`` (at most ``control.settle_s``), then the arm
         is stopped (zero velocity and an emptied FIFO). A motion that ends early (a fault, a
         stop signal, :meth:`stop`) ends with the readings taken after the stop until the arm
@@ -972,7 +977,7 @@ class ArmDriver(ABC):
             try:
                 self._looping = True
                 try:
-                    status, message = self._run(trajectory, kp, cursor, compliance)
+                    status, message = self._run(trajectory, kp, cursor, compliance, guard)
                 finally:
                     self._looping = False
             except (_Interrupt, KeyboardInterrupt):
@@ -1004,30 +1009,42 @@ class ArmDriver(ABC):
                 raise self._interrupted(cursor, "during the final stop")
         return cursor.log.build(status, message, stop_check=stop_check)
 
-    def _admittance(self, compliance: Any, trajectory: JointTrajectory, cursor: _Cursor):
-        """The motion's admittance, or None (with the reason in the log) when it cannot run."""
-        if compliance is None or not getattr(compliance, "enabled", False):
+    def _force_aware(self, kind: str, config: Any, trajectory: JointTrajectory, cursor: _Cursor):
+        """The motion's admittance (``kind`` compliance) or contact guard (``guard``), or
+        None (with the reason in the log) when it cannot run."""
+        if config is None or not getattr(config, "enabled", False):
             return None
         assert cursor.log is not None
+        why = None
         if self.limits.fk is None:
-            cursor.log.compliance = {"active": False, "why": "no forward kinematics"}
+            why = "no forward kinematics"
+        elif not self.reports_torque:
+            why = "the backend reports no torque"
+        if why is not None:
+            setattr(cursor.log, kind, {"active": False, "why": why})
             return None
-        if not self.reports_torque:
-            cursor.log.compliance = {"active": False, "why": "the backend reports no torque"}
-            return None
-        from yoeo_robot.drivers.compliance import Admittance
+        from yoeo_robot.drivers.compliance import Admittance, ContactGuard
 
-        admittance = Admittance(compliance, self.limits.fk, trajectory, self.control_period_s)
-        cursor.log.compliance = admittance
-        return admittance
+        if kind == "compliance":
+            made = Admittance(config, self.limits.fk, trajectory, self.control_period_s)
+        else:
+            made = ContactGuard(config, self.limits.fk, trajectory)
+        setattr(cursor.log, kind, made)
+        return made
 
     def _run(
-        self, trajectory: JointTrajectory, kp: float, cursor: _Cursor, compliance: Any = None
+        self,
+        trajectory: JointTrajectory,
+        kp: float,
+        cursor: _Cursor,
+        compliance: Any = None,
+        guard: Any = None,
     ) -> tuple[str, str]:
         clock = self.clock
         log = cursor.log
         assert log is not None
-        admittance = self._admittance(compliance, trajectory, cursor)
+        admittance = self._force_aware("compliance", compliance, trajectory, cursor)
+        contact = self._force_aware("guard", guard, trajectory, cursor)
         period = self.control_period_s
         dt = trajectory.dt
         last = len(trajectory) - 1
@@ -1098,6 +1115,12 @@ class ArmDriver(ABC):
                         qd_plan = qd_plan + rate
                     q_plan = q_plan + admittance.dq
                     cursor.q_plan = q_plan
+            if contact is not None and phase == PHASE_TRACK:
+                if state.torque_gravity_free is None:
+                    log.guard = {"active": False, "why": "no gravity-free torque read"}
+                    contact = None
+                elif contact.update(state.q, state.torque_gravity_free):
+                    return self._contact_stop(log, contact, tau, i, q_plan, state, now - deadline)
             if phase == PHASE_SETTLE:
                 err = np.abs(q_plan - state.q)
                 if err.max() <= settle_tol or tau > duration + settle_s:
@@ -1140,6 +1163,38 @@ class ArmDriver(ABC):
             cursor.cycles = len(log)
             cycle_end = clock.now()
             k += 1
+
+    def _contact_stop(self, log, guard, tau, i, q_plan, state, late) -> tuple[str, str]:
+        """The guard met contact: stop the arm (the normal final stop); completed at the
+        grasp, a fault (reason ``contact``) short of it."""
+        hit = guard.hit
+        if not hit["at_grasp"]:
+            raise _Stop(
+                f"the tool met {hit['force_n']:.1f} N of contact {hit['short_mm']:.0f} mm before "
+                f"the end of the reach (guard: within {guard.max_short * 1000:.0f} mm)",
+                "contact",
+            )
+        zeros = np.zeros(self.n_joints)
+        self._log_row(
+            log,
+            tau,
+            i,
+            PHASE_STOP,
+            q_plan,
+            zeros,
+            zeros,
+            zeros,
+            state,
+            np.zeros(self.n_joints, bool),
+            late,
+        )
+        failure = self._emergency_stop()
+        if failure:
+            raise DriverFault(f"final stop failed: {failure}")
+        return "completed", (
+            f"completed at contact: {hit['force_n']:.1f} N, {hit['short_mm']:.1f} mm short of "
+            "the plan's end"
+        )
 
     def _log_row(self, log, tau, i, phase, q_plan, qd_plan, request, sent, state, clipped, late):
         log.add(

@@ -17,6 +17,14 @@ orientation is kept, and the joint velocities it adds pass the same safety layer
 (speed, step, joint and workspace limits). The wrench is ``F = -(J^T)^+ tau_gf`` with the tool
 Jacobian ``J`` (base axes, tool point) of the driver's forward kinematics, by central
 differences, and a damped pseudo-inverse near singular poses.
+
+A :class:`ContactGuard` watches the reach onto a grasp the same way: the hand's fingertips
+stand a few centimetres beyond the tool point, and where they meet the surface behind a
+handle before the tool gets to the grasp, pushing on to the plan's end strains the arm
+into its torque limit. The guard stops the reach once the force on the tool has grown by
+``force_n`` over its value at the reach's start: within ``max_short_mm`` of the plan's end
+that is the grasp (the hand closes there), further out it is a strike (exit 5, reason
+``contact``).
 """
 
 from __future__ import annotations
@@ -26,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["Admittance", "numeric_tool_jacobian", "wrench_from_torque"]
+__all__ = ["Admittance", "ContactGuard", "numeric_tool_jacobian", "wrench_from_torque"]
 
 FkFn = Callable[[np.ndarray], np.ndarray]
 
@@ -146,4 +154,55 @@ class Admittance:
             "peak_across_n": round(self.peak_across_n, 2),
             "cycles_yielding": int(self.cycles_yielding),
             "at_offset_bound": bool(self.limited),
+        }
+
+
+class ContactGuard:
+    """Stops a reach at contact: the tool force's growth over the reach's start.
+
+    Args:
+        config: :class:`~yoeo_robot.drivers.config.ContactGuardConfig`.
+        fk: the driver's forward kinematics.
+        trajectory: the planned reach.
+    """
+
+    def __init__(self, config: Any, fk: FkFn, trajectory: Any) -> None:
+        self.force_n = float(config.force_n)
+        self.max_short = float(config.max_short_mm) * 1e-3
+        self.baseline_cycles = int(config.baseline_cycles)
+        self.fk = fk
+        self.end = np.asarray(fk(trajectory.q[-1]), float)[:3, 3]
+        self._samples: list[np.ndarray] = []
+        self.baseline: np.ndarray | None = None
+        self.peak_n = 0.0
+        self.hit: dict[str, Any] | None = None
+
+    def update(self, q: np.ndarray, torque_gravity_free: np.ndarray) -> bool:
+        """One control cycle at the measured ``q``: True once the contact is met (then
+        :attr:`hit` says where)."""
+        J = numeric_tool_jacobian(self.fk, q)
+        force = wrench_from_torque(J, torque_gravity_free)[:3]
+        if self.baseline is None:
+            self._samples.append(force)
+            if len(self._samples) >= self.baseline_cycles:
+                self.baseline = np.mean(self._samples, axis=0)
+            return False
+        grown = float(np.linalg.norm(force - self.baseline))
+        self.peak_n = max(self.peak_n, grown)
+        if grown < self.force_n:
+            return False
+        short = float(np.linalg.norm(self.end - np.asarray(self.fk(q), float)[:3, 3]))
+        self.hit = {
+            "force_n": round(grown, 2),
+            "short_mm": round(short * 1000.0, 1),
+            "at_grasp": short <= self.max_short,
+        }
+        return True
+
+    def summary(self) -> dict[str, Any]:
+        """What the guard saw (for the execution log)."""
+        return {
+            "triggered": self.hit is not None,
+            "peak_n": round(self.peak_n, 2),
+            **(self.hit or {}),
         }

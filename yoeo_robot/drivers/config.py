@@ -21,6 +21,7 @@ from yoeo_robot.errors import ConfigError
 __all__ = [
     "DRIVER_TYPES",
     "ComplianceConfig",
+    "ContactGuardConfig",
     "ControlConfig",
     "DriverConfig",
     "DriverConfigBase",
@@ -137,6 +138,18 @@ class ComplianceConfig(StrictModel):
     max_speed_mm_s: float = Field(30.0, gt=0.0, le=100.0)
 
 
+class ContactGuardConfig(StrictModel):
+    """Stop a reach onto a grasp at contact (:class:`~yoeo_robot.drivers.compliance.
+    ContactGuard`): when the force on the tool grows by ``force_n`` over the reach's start,
+    within ``max_short_mm`` of the grasp the hand closes there, further out the arm stops
+    (exit 5, reason ``contact``). Needs gravity-free joint torques, as compliance does."""
+
+    enabled: bool = True
+    force_n: float = Field(8.0, gt=0.0, le=100.0)
+    max_short_mm: float = Field(30.0, ge=0.0, le=200.0)
+    baseline_cycles: int = Field(5, ge=1, le=100)
+
+
 class ControlConfig(StrictModel):
     """The 100 Hz streaming loop: velocity = planned qd + kp * (planned q - measured q)."""
 
@@ -144,6 +157,7 @@ class ControlConfig(StrictModel):
     settle_s: float = Field(0.5, ge=0.0, le=5.0)
     settle_tolerance_deg: float = Field(0.05, gt=0.0, le=5.0)
     compliance: ComplianceConfig = Field(default_factory=ComplianceConfig)
+    guard: ContactGuardConfig = Field(default_factory=ContactGuardConfig)
 
 
 class GripperConfig(StrictModel):

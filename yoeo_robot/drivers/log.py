@@ -61,6 +61,7 @@ class ExecutionLog:
     backend: str
     stop_check: dict[str, Any] | None = None
     compliance: dict[str, Any] | None = None
+    guard: dict[str, Any] | None = None
 
     def __len__(self) -> int:
         return len(self.t)
@@ -105,6 +106,7 @@ class ExecutionLog:
             "lateness_ms_p99": float(np.percentile(late_ms, 99)) if len(self) else 0.0,
             "stop_check": self.stop_check,
             "compliance": self.compliance,
+            "guard": self.guard,
         }
 
     def save_npz(self, path: str | Path) -> None:
@@ -118,6 +120,7 @@ class ExecutionLog:
             backend=np.array(self.backend),
             stop_check=np.array("" if self.stop_check is None else json.dumps(self.stop_check)),
             compliance=np.array("" if self.compliance is None else json.dumps(self.compliance)),
+            guard=np.array("" if self.guard is None else json.dumps(self.guard)),
         )
 
     @classmethod
@@ -125,6 +128,7 @@ class ExecutionLog:
         with np.load(path, allow_pickle=False) as data:
             check = str(data["stop_check"]) if "stop_check" in data.files else ""
             comp = str(data["compliance"]) if "compliance" in data.files else ""
+            guard = str(data["guard"]) if "guard" in data.files else ""
             return cls(
                 **{k: data[k] for k in _LOG_ARRAYS},
                 period_s=float(data["period_s"]),
@@ -133,6 +137,7 @@ class ExecutionLog:
                 backend=str(data["backend"]),
                 stop_check=json.loads(check) if check else None,
                 compliance=json.loads(comp) if comp else None,
+                guard=json.loads(guard) if guard else None,
             )
 
     def to_csv(self, path: str | Path) -> None:
@@ -189,7 +194,9 @@ class LogBuilder:
         self.period_s = period_s
         self.backend = backend
         self.rows: dict[str, list[Any]] = {k: [] for k in _LOG_ARRAYS}
-        self.compliance: Any = None  # a dict, or an object with summary(), for the log
+        # a dict, or an object with summary() (an Admittance, a ContactGuard), for the log
+        self.compliance: Any = None
+        self.guard: Any = None
 
     def add(self, **values: Any) -> None:
         for k in _LOG_ARRAYS:
@@ -223,10 +230,12 @@ class LogBuilder:
             message=message,
             backend=self.backend,
             stop_check=stop_check,
-            compliance=self._compliance(),
+            compliance=_summary(self.compliance),
+            guard=_summary(self.guard),
         )
 
-    def _compliance(self) -> dict[str, Any] | None:
-        if self.compliance is None or isinstance(self.compliance, dict):
-            return self.compliance
-        return {"active": True, **self.compliance.summary()}
+
+def _summary(what: Any) -> dict[str, Any] | None:
+    if what is None or isinstance(what, dict):
+        return what
+    return {"active": True, **what.summary()}

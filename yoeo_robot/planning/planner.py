@@ -121,6 +121,8 @@ class Segment:
         phase: ``approach`` / ``contact`` / ``retreat`` for moves.
         compliant: the move is a constrained motion of the held part: the driver may let the
             tool yield to the force across its path (``control.compliance``).
+        guarded: the move is the reach onto a grasp the hand closes on: the driver may end
+            it at contact (``control.guard``).
     """
 
     kind: str
@@ -131,6 +133,7 @@ class Segment:
     phase: str | None = None
     closure: float | None = None
     compliant: bool = False
+    guarded: bool = False
 
     @property
     def duration_s(self) -> float:
@@ -550,9 +553,17 @@ def _time_and_check(
                     obstacle_name=what,
                 )
         clock += timed.trajectory.duration_s
-        held = name == "motion" and gripper.at_grasp == "close"
+        closes = gripper.at_grasp == "close"
         segments.append(
-            Segment("move", name, description, timed.trajectory, phase=phase, compliant=held)
+            Segment(
+                "move",
+                name,
+                description,
+                timed.trajectory,
+                phase=phase,
+                compliant=closes and name == "motion",
+                guarded=closes and name == "reach",
+            )
         )
         ratios.extend([timed.max_velocity_ratio, timed.max_acceleration_ratio])
         reports.append(report)

@@ -24,7 +24,7 @@ import numpy as np
 
 from yoeo_robot.planning.planner import TaskPlan
 from yoeo_robot.simcheck import ExecutedSegment
-from yoeo_robot.trajectory import fade_offset
+from yoeo_robot.trajectory import fade_offset, shift_offset
 
 __all__ = ["SegmentRun", "check_plan_safety", "execute_plan", "status_of_error"]
 
@@ -117,20 +117,31 @@ def _gripper_dict(state: Any) -> dict[str, Any]:
     }
 
 
-def _compliance(arm: Any) -> Any:
-    """The arm's compliance settings for a held part's motion (None: off)."""
+OFFSET_CARRIED_RAD = float(np.deg2rad(0.05))
+"""A force-aware move that ended further than this off its plan's end shifts the next
+move's start (the settle tolerance: closer is on the plan)."""
+
+
+def _force_setting(arm: Any, name: str) -> Any:
+    """The arm's ``control.compliance`` or ``control.guard`` settings (None: off)."""
     control = getattr(getattr(arm, "config", None), "control", None)
-    compliance = getattr(control, "compliance", None)
-    return compliance if compliance is not None and compliance.enabled else None
+    setting = getattr(control, name, None)
+    return setting if setting is not None and setting.enabled else None
 
 
-def _offset_left(log: Any) -> np.ndarray | None:
-    """The joint offset a compliant motion ended with (None: none)."""
-    info = getattr(log, "compliance", None)
-    if not info or not info.get("active") or "joint_offset_rad" not in info:
-        return None
-    offset = np.asarray(info["joint_offset_rad"], float)
-    return offset if np.any(offset != 0.0) else None
+def _force_aware(log: Any) -> bool:
+    """Whether the move ran with compliance or a contact guard (it may end off its plan)."""
+    return any(
+        info and info.get("active")
+        for info in (getattr(log, "compliance", None), getattr(log, "guard", None))
+    )
+
+
+def _offset_from(q_measured: np.ndarray, planned_end: np.ndarray) -> np.ndarray | None:
+    """How far the arm stands from where a force-aware move was planned to end [rad]: a
+    compliant motion's yield, a reach stopped at contact; None within the settle tolerance."""
+    offset = np.asarray(q_measured, float) - np.asarray(planned_end, float)
+    return offset if np.abs(offset).max() > OFFSET_CARRIED_RAD else None
 
 
 def execute_plan(
@@ -151,7 +162,8 @@ def execute_plan(
     refusals exit 4) after appending the partial segment, with its log when there is one.
     """
     first = True
-    offset: np.ndarray | None = None  # where a compliant motion left the arm off the plan
+    left: np.ndarray | None = None  # the planned end of a force-aware move, which may differ
+    offset: np.ndarray | None = None
     for index, seg in enumerate(plan.segments):
         if first and on_first_command is not None:
             on_first_command()
@@ -164,14 +176,26 @@ def execute_plan(
             if seg.kind == "move":
                 assert seg.trajectory is not None
                 trajectory = seg.trajectory
+                if left is not None:
+                    offset = _offset_from(arm.joint_positions(), left)
+                    left = None
                 if offset is not None:
-                    trajectory = fade_offset(trajectory, offset)
-                    run.extra["faded_offset_deg"] = np.round(np.rad2deg(offset), 3).tolist()
+                    # the held part's motion keeps the whole offset (the hand holds the part
+                    # where it is); any other move fades back onto its plan
+                    trajectory = (
+                        shift_offset(trajectory, offset)
+                        if seg.compliant
+                        else fade_offset(trajectory, offset)
+                    )
+                    run.extra["start_offset_deg"] = np.round(np.rad2deg(offset), 3).tolist()
                     offset = None
-                compliance = _compliance(arm) if seg.compliant else None
-                run.log = arm.execute(trajectory, compliance=compliance)
+                run.log = arm.execute(
+                    trajectory,
+                    compliance=_force_setting(arm, "compliance") if seg.compliant else None,
+                    guard=_force_setting(arm, "guard") if seg.guarded else None,
+                )
                 run.status = run.log.status
-                offset = _offset_left(run.log)
+                left = seg.trajectory.q[-1] if _force_aware(run.log) else None
             elif seg.command == "open":
                 closure = 0.0 if seg.closure is None else float(seg.closure)
                 run.gripper = _gripper_dict(arm.open_gripper(closure=closure))

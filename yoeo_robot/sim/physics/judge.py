@@ -242,11 +242,12 @@ def judge_physical(
         peak_torque_ratio=peak_torque,
     )
     press = target_class in PRESS_CLASSES
-    if stop_reason == "torque" and motion_window_s is None:
+    if stop_reason in ("torque", "contact") and motion_window_s is None:
+        why = "at its torque limit" if stop_reason == "torque" else "at contact short of the grasp"
         return PhysicsCheck(
             False,
             "collided",
-            f"the arm was blocked before the motion (stopped at its torque limit); the "
+            f"the arm was blocked before the motion (stopped {why}); the "
             f"{target_class} moved {amount(motion)}",
             **common,
         )
