@@ -95,12 +95,18 @@ class Emulator:
         self.lib.EmuLagDeg.argtypes = [ctypes.c_int]
         self.lib.EmuLagDeg.restype = ctypes.c_float
         self.lib.EmuForceReads.restype = ctypes.c_long
+        self.lib.EmuGravityFreeReads.restype = ctypes.c_long
         self.lib.EmuReset()
 
     def set_torque(self, torque_nm) -> None:
         """The load each actuator reports through GetAngularForce [N m] (up to 7 values)."""
         values = [float(v) for v in torque_nm]
         self.lib.EmuSetTorque((ctypes.c_float * len(values))(*values), len(values))
+
+    def set_gravity(self, torque_nm) -> None:
+        """The share of the load GetAngularForceGravityFree takes out [N m]."""
+        values = [float(v) for v in torque_nm]
+        self.lib.EmuSetGravity((ctypes.c_float * len(values))(*values), len(values))
 
     def block_joint(self, joint: int, stiffness_nm_per_deg: float) -> None:
         """Block ``joint`` (1-based) where it is: its torque then grows by

@@ -346,3 +346,23 @@ def test_a_blocked_joint_trips_the_torque_limit_and_the_arm_stops(emulator, emul
     emulator.unblock_joint(4)
     arm.clear_fault()
     arm.close()
+
+
+def test_a_compliant_motion_reads_the_gravity_free_torque_and_yields(emulator, emulator_library):
+    """GetAngularForceGravityFree is read in every cycle of a compliant motion only: the
+    load less the firmware's gravity share. A steady external torque on joint 1 (a force
+    across the path) offsets the motion; the stiff move beside it does not read it."""
+    from yoeo_robot.drivers.config import ComplianceConfig
+
+    emulator.set_torque([1.5, *LOAD_NM[1:]])
+    emulator.set_gravity([0.0, *LOAD_NM[1:]])  # the firmware takes out all but joint 1's
+    with _arm(emulator_library) as arm:
+        reads = emulator.lib.EmuGravityFreeReads()
+        assert arm.execute(move(arm, [0, 0, 0, 0, 3, 0])).status == "completed"
+        assert emulator.lib.EmuGravityFreeReads() == reads
+        assert arm.read_state().torque_gravity_free is None
+        log = arm.execute(move(arm, [0, 0, 0, 0, -3, 0]), compliance=ComplianceConfig())
+        assert log.status == "completed"
+        assert emulator.lib.EmuGravityFreeReads() - reads >= len(log)
+        assert log.compliance["active"] and log.compliance["peak_force_n"] > 1.0
+        assert log.compliance["offset_norm_mm"] > 0.5

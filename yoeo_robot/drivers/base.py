@@ -374,6 +374,9 @@ class ArmDriver(ABC):
         self._last_sent = np.zeros(self.n_joints)
         self._watchdog = Watchdog(self.clock, limits.watchdog_s, self._on_watchdog)
         self.stop_count = 0
+        self.force_reads = False
+        """True while a compliant or guarded move runs: a backend that reads gravity-free
+        torques only on demand reads them in every cycle then."""
 
     # ------------------------------------------------------------------ backend primitives
     @abstractmethod
@@ -1040,11 +1043,20 @@ class ArmDriver(ABC):
         compliance: Any = None,
         guard: Any = None,
     ) -> tuple[str, str]:
+        admittance = self._force_aware("compliance", compliance, trajectory, cursor)
+        contact = self._force_aware("guard", guard, trajectory, cursor)
+        self.force_reads = admittance is not None or contact is not None
+        try:
+            return self._stream(trajectory, kp, cursor, admittance, contact)
+        finally:
+            self.force_reads = False
+
+    def _stream(
+        self, trajectory: JointTrajectory, kp: float, cursor: _Cursor, admittance, contact
+    ) -> tuple[str, str]:
         clock = self.clock
         log = cursor.log
         assert log is not None
-        admittance = self._force_aware("compliance", compliance, trajectory, cursor)
-        contact = self._force_aware("guard", guard, trajectory, cursor)
         period = self.control_period_s
         dt = trajectory.dt
         last = len(trajectory) - 1

@@ -190,9 +190,10 @@ FUNCTIONS: dict[str, list] = {
     "SetActiveDevice": [KinovaDevice],
     "GetAngularPosition": [POINTER(AngularPosition)],
     "GetAngularVelocity": [POINTER(AngularPosition)],
-    # actuator torques [N m] in Actuators (gravity load included; Kinova's
-    # GetAngularForceGravityFree would subtract its gravity model: not used, see kinova_usb)
+    # actuator torques [N m] in Actuators (gravity load included: the torque limit's reading)
     "GetAngularForce": [POINTER(AngularPosition)],
+    # the same less the firmware's gravity model (compliance and the contact guard)
+    "GetAngularForceGravityFree": [POINTER(AngularPosition)],
     "GetAngularCommand": [POINTER(AngularPosition)],
     "GetGlobalTrajectoryInfo": [POINTER(TrajectoryFIFO)],
     "SetAngularControl": [],

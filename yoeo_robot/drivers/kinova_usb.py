@@ -19,6 +19,14 @@ simulated and the real arm; and because the total does not depend on the firmwar
 gravity and payload parameters being set right. The price: the limit must leave room for
 the gravity load in the task's poses (largest on joints 2 and 3 with the arm stretched
 out); ``arm status`` shows the torques (``extra.torque_nm``) to choose it from.
+
+GetAngularForceGravityFree is read as well, in every cycle of a compliant motion or a
+guarded reach only (``JointState.torque_gravity_free``): the share of the torque that
+contacts ask for, from which the driver estimates the force on the tool
+(:mod:`yoeo_robot.drivers.compliance`). It rests on the firmware's gravity and payload
+parameters (set them for the hand that is mounted); the contact guard compares the force
+with its value at the reach's start, so a steady error there does not trip it. Its latency
+on a real arm is not measured here.
 """
 
 from __future__ import annotations
@@ -172,13 +180,24 @@ class KinovaUsbArm(ArmDriver):
             position = sdk.angular("GetAngularPosition")
             velocity = sdk.angular("GetAngularVelocity")
             force = sdk.angular("GetAngularForce") if read_torque else None
+            # a compliant motion or a guarded reach reads the external share as well
+            free = sdk.angular("GetAngularForceGravityFree") if self.force_reads else None
             self._seq += 1
             seq = self._seq
         q = np.deg2rad(np.array(angular_values(position.Actuators, n)))
         qd = VELOCITY_REPORT_FACTOR * np.deg2rad(np.array(angular_values(velocity.Actuators, n)))
         fingers = np.array(fingers_values(position.Fingers)) / self.config.finger_max
         torque = None if force is None else np.array(angular_values(force.Actuators, n))
-        return JointState(t=self.clock.now(), q=q, qd=qd, seq=seq, fingers=fingers, torque=torque)
+        gravity_free = None if free is None else np.array(angular_values(free.Actuators, n))
+        return JointState(
+            t=self.clock.now(),
+            q=q,
+            qd=qd,
+            seq=seq,
+            fingers=fingers,
+            torque=torque,
+            torque_gravity_free=gravity_free,
+        )
 
     def joint_torques(self) -> np.ndarray:
         """Actuator torque per joint now (n,) [N m]: GetAngularForce, gravity load included

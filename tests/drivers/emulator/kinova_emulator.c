@@ -18,6 +18,9 @@
  * accelerating the links, friction, and what the firmware does with its set-point after a
  * stop (the lag stays until the joint is unblocked).
  *
+ * GetAngularForceGravityFree reports the same less the share the test names as gravity
+ * (EmuSetGravity: what the firmware's gravity model takes out; 0 by default).
+ *
  * Extra functions prefixed Emu* let the tests read and steer the emulated arm: received
  * points, FIFO depth, the call sequence, injected failures, a manual clock, struct sizes.
  *
@@ -93,6 +96,8 @@ static struct {
     int homing;
     float home[7];
     float load_nm[7];          /* torque reported on every joint [N m] */
+    float gravity_nm[7];       /* the share of it GetAngularForceGravityFree takes out */
+    long gravity_free_reads;
     int blocked[7];            /* 1: the joint cannot move */
     float stiffness_nm_deg[7]; /* blocked joint: torque per degree of lag [N m/deg] */
     float lag_deg[7];          /* blocked joint: commanded motion not made [deg] */
@@ -287,6 +292,10 @@ float EmuLagDeg(int actuator) {
     return emu.lag_deg[actuator - 1];
 }
 long EmuForceReads(void) { return emu.force_reads; }
+long EmuGravityFreeReads(void) { return emu.gravity_free_reads; }
+void EmuSetGravity(const float *nm, int n) {
+    for (int i = 0; i < n && i < 7; i++) emu.gravity_nm[i] = nm[i];
+}
 void EmuSetFingerObject(float units) { emu.finger_object = units; }
 void EmuFailNext(const char *name, int code, int count) {
     strncpy(emu.fail_name, name, sizeof emu.fail_name - 1);
@@ -407,6 +416,18 @@ int GetAngularForce(AngularPosition *out) {
         *joint(&out->Actuators, i) = emu.load_nm[i] + spring;
     }
     emu.force_reads++;
+    return NO_ERROR_KINOVA;
+}
+
+int GetAngularForceGravityFree(AngularPosition *out) {
+    int code = require_device("GetAngularForceGravityFree");
+    if (code != NO_ERROR_KINOVA) return code;
+    memset(out, 0, sizeof *out);
+    for (int i = 0; i < 7; i++) {
+        float spring = emu.blocked[i] ? emu.stiffness_nm_deg[i] * emu.lag_deg[i] : 0.0f;
+        *joint(&out->Actuators, i) = emu.load_nm[i] - emu.gravity_nm[i] + spring;
+    }
+    emu.gravity_free_reads++;
     return NO_ERROR_KINOVA;
 }
 
