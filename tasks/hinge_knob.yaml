@@ -5,7 +5,10 @@ name: hinge_knob
 description: Turn a hinge_knob 90 deg counter-clockwise as seen from the front.
 target_class: hinge_knob
 grasp:
-  point: [0.0, 0.0, 0.0]        # the knob's centre
+  point: [0.0, 0.0, -0.5]       # the knob's base, on the face it stands on ...
+  offset_m: [0.0, 0.0, 0.049]   # ... 4.9 cm out: the pre-shaped fingertips (4.7 cm ahead of
+                                # the tool point) clear the face, the closed ones (3.2 cm
+                                # ahead) take a knob taller than 1.7 cm by its outer part
   approach: [0.0, 0.0, -1.0]    # along its axis, toward the face
   closing: [1.0, 0.0, 0.0]
 pre_grasp_m: 0.10
@@ -18,6 +21,7 @@ gripper:
   before_approach: open
   at_grasp: close
   release: true
+  preshape: 0.7                 # fingers part-closed: the open hand (21 cm) struck the face
 retreat_m: 0.10
 speeds:
   contact_tool_speed_mps: 0.05

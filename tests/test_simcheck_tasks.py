@@ -280,11 +280,11 @@ def test_knob_failures_name_the_criterion(knob):
     drift = centre + np.outer(np.linspace(0.0, 0.02, len(full)), side)
     check = check_in_sim("hinge_knob", knob, _segments(reach, _q(drift, full)), pose_fk)
     assert not check.success and "off-axis deviation 2.0 cm" in check.message
-    # grasped 2 cm off the knob's centre
+    # grasped 2 cm off the knob's axis
     off = centre + 0.02 * side
     segs = _segments(_q([off], [R0]), _q(np.tile(off, (len(full), 1)), full))
     check = check_in_sim("hinge_knob", knob, segs, pose_fk)
-    assert not check.success and "true centre" in check.message
+    assert not check.success and "true axis" in check.message
     assert check.grasp_error_m == pytest.approx(0.02, abs=1e-9)
 
 

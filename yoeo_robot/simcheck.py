@@ -33,7 +33,7 @@ hinge_lid      handle or free edge (3 cm)       >= 45 deg   radial <= 2 cm    fo
 hinge_handle   apex (2 cm)                      >= 27 deg   radial <= 2 cm    follow
 hinge_door     handle or free edge (3 cm)       >= 40.5 deg radial <= 2 cm    follow
 slider_button  face centre, across (1 cm)       >= 2.7 mm   lateral <= 5 mm   press
-hinge_knob     centre (1 cm)                    >= 81 deg   off-axis <= 1 cm  twist
+hinge_knob     axis (1 cm)                      >= 81 deg   off-axis <= 1 cm  twist
 ============== ================================ =========== ================= ======
 
 hinge_door and slider_button are not shipped tasks (``unshipped_tasks/``); their criteria
@@ -74,7 +74,7 @@ class CheckCriteria:
 
     Attributes:
         feature: ``handle_or_front_edge``, ``free_edge``, ``apex``, ``handle_or_free_edge``,
-            ``face_centre`` or ``centre`` (:func:`grasp_feature_distance`).
+            ``face_centre`` or ``axis`` (:func:`grasp_feature_distance`).
         grasp_tolerance_m: largest tool distance from the feature at the grasp.
         min_motion: least joint travel (m for prismatic, rad for revolute).
         max_deviation_m: largest lateral (prismatic), radial (revolute, ``follow``) or
@@ -105,7 +105,7 @@ CRITERIA: dict[str, CheckCriteria] = {
     "slider_button": CheckCriteria("face_centre", 0.01, 0.9 * BUTTON_PRESS_M, 0.005, drive="press"),
     # 1 cm: the fingers close round a dial of 1.2-2.8 cm radius; a hand whose centre
     # wanders 1 cm across the axis while turning drags the dial off its spindle
-    "hinge_knob": CheckCriteria("centre", 0.01, float(np.radians(81.0)), 0.01, drive="twist"),
+    "hinge_knob": CheckCriteria("axis", 0.01, float(np.radians(81.0)), 0.01, drive="twist"),
 }
 
 
@@ -194,10 +194,10 @@ HAND_GRASP_DEPTH_M = 0.032
 tool point [m] (the hand's geometry, :class:`yoeo_robot.sim.physics.config.HandPhysics`):
 a bar anywhere on the axis between the tool point and there is inside the closed hand."""
 
-HELD_FEATURES = ("handle_or_front_edge", "free_edge", "apex", "handle_or_free_edge")
-"""Features the hand closes round (grasp and pull or swing): their grasp error is measured
-from the closed hand's axis, tool point to :data:`HAND_GRASP_DEPTH_M` ahead. A knob's centre
-and a button's face are measured from the tool point."""
+HELD_FEATURES = ("handle_or_front_edge", "free_edge", "apex", "handle_or_free_edge", "axis")
+"""Features the hand closes round (grasp and pull, swing or twist): their grasp error is
+measured from the closed hand's axis, tool point to :data:`HAND_GRASP_DEPTH_M` ahead. A
+button's face is measured from the tool point."""
 
 
 def grasp_points(feature: str, base_T_tool: np.ndarray) -> np.ndarray:
@@ -259,12 +259,12 @@ def grasp_feature_distance(placed: Any, k: int, feature: str, tool_position: np.
         # a button: the distance across its face from the face centre (how far the tool
         # pushes in along z is the press, measured as the motion)
         return float(np.linalg.norm(local[:2]))
-    if feature == "centre":
-        # a knob: its box centre, on its rotation axis
-        return float(np.linalg.norm(local))
+    if feature == "axis":
+        # a knob: its rotation axis (the box's z through its centre) inside its box
+        return _segment_distance(local, np.array([0.0, 0.0, -ez / 2]), np.array([0.0, 0.0, ez / 2]))
     raise ValueError(
         f"unknown grasp feature {feature!r} (valid: handle_or_front_edge, free_edge, apex, "
-        "handle_or_free_edge, face_centre, centre)"
+        "handle_or_free_edge, face_centre, axis)"
     )
 
 

@@ -132,8 +132,9 @@ def test_a_bar_inside_the_closed_hand_counts_as_grasped(drawer):
         for p in grasp_points("handle_or_front_edge", beside)
     )
     assert near > 0.02
-    # a knob's centre is measured from the tool point only
-    assert len(grasp_points("centre", short)) == 1
+    # a button's face is measured from the tool point only; a knob the hand closes round
+    assert len(grasp_points("face_centre", short)) == 1
+    assert len(grasp_points("axis", short)) > 1
     assert 0.02 < HAND_GRASP_DEPTH_M < 0.05
 
 
