@@ -537,11 +537,12 @@ def _time_and_check(
         if name in ("back_off", "lift", "retreat"):
             # the part the hand moved stands where the motion left it (out of the body box):
             # no arm link may enter its box (an estimate moved by the planned motion) on the
-            # way out. The fingers, which have just let go of it, are left out: their wide
-            # cylinder grazed the estimate on most refused plans, without a strike there
-            touching = replace(
-                config.collision, object_clearance_m=0.0, box_exempt_links=("fingers",)
-            )
+            # way out. On the back-off the fingers, which have just let go of it, are left
+            # out (their wide cylinder grazed the estimate on most refused plans, without a
+            # strike there); on the lift and the retreat they count: there they had swept
+            # opened drawers shut again
+            exempt = ("fingers",) if name == "back_off" else ()
+            touching = replace(config.collision, object_clearance_m=0.0, box_exempt_links=exempt)
             for what, moved_box in moved:
                 check_trajectory(
                     robot,
