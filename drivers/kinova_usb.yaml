@@ -45,6 +45,17 @@ control:
   kp_per_s: 6.0
   settle_s: 0.5
   settle_tolerance_deg: 0.05
+  compliance:                     # the held part's motion yields to forces across its path
+    enabled: true                 # (GetAngularForceGravityFree: set the firmware's payload
+    gain_mm_s_per_n: 2.0          # for the mounted hand)
+    deadband_n: 3.0
+    max_offset_mm: 40.0           # the most the tool may leave the planned path
+    max_speed_mm_s: 30.0
+  guard:                          # the reach onto a grasp stops at contact
+    enabled: true
+    force_n: 8.0                  # growth of the tool force over the reach's start
+    max_short_mm: 30.0            # stopped further from the grasp: exit 5 (reason contact)
+    baseline_cycles: 5
 
 gripper:
   timeout_s: 4.0

@@ -33,6 +33,17 @@ control:
   kp_per_s: 6.0                    # position-correction gain [1/s]
   settle_s: 0.5                    # after the last sample, hold the goal at most this long
   settle_tolerance_deg: 0.05       # ... or until every joint is this close
+  compliance:                      # the held part's motion yields to forces across its path
+    enabled: true                  # (backends with gravity-free torques only: the physics
+    gain_mm_s_per_n: 2.0           # world, kinova_usb; this mock arm runs it stiff)
+    deadband_n: 3.0
+    max_offset_mm: 40.0
+    max_speed_mm_s: 30.0
+  guard:                           # the reach onto a grasp stops at contact (same backends)
+    enabled: true
+    force_n: 8.0
+    max_short_mm: 30.0
+    baseline_cycles: 5
 
 gripper:                           # closure: 0 open, 1 closed
   timeout_s: 4.0
