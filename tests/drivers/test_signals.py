@@ -250,3 +250,19 @@ def test_run_on_the_mock_arm_stops_on_the_signal_and_keeps_its_record(tmp_path, 
     assert last["log"]["stop_check"]["at_rest"] is True
     log = ExecutionLog.load_npz(record / "execution" / f"{last['index']:02d}_{last['name']}.npz")
     _assert_stopped_and_measured(log)
+
+
+def test_the_watchdog_remembers_a_pause_after_it_checked_again():
+    """After the whole process was paused, the watchdog's thread may check again before the
+    control loop wakes: the pause it saw still names the stall (the frozen-process test
+    above, under load)."""
+    from yoeo_robot.drivers.base import Watchdog
+    from yoeo_robot.drivers.clock import SimClock
+
+    dog = Watchdog(SimClock(), 0.05, lambda gap, unchecked: None)
+    for t in (0.0, 0.005, 0.010):
+        dog.check(t)
+    assert dog.paused_s(0.012, within_s=0.1) < 0.01
+    dog.check(1.010)  # the first check after a 1 s pause
+    assert dog.paused_s(1.011, within_s=1.0) == pytest.approx(1.0)
+    assert dog.paused_s(1.011, within_s=0.0005) == pytest.approx(0.001)  # long ago: not it

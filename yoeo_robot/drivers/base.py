@@ -259,6 +259,8 @@ class Watchdog:
         self._armed = False
         self._last_kick = 0.0
         self._last_check: float | None = None
+        self._pause_s = 0.0  # the last long gap between two checks, and when it ended
+        self._pause_end = -np.inf
         self._handle: PeriodicHandle | None = None
         self.expired_count = 0
 
@@ -285,11 +287,14 @@ class Watchdog:
     def armed(self) -> bool:
         return self._armed
 
-    def unchecked_s(self, now: float) -> float:
-        """How long the periodic check has not run [s]: much more than its period means no
-        thread of the process ran (it was paused, swapped out or starved of CPU)."""
+    def paused_s(self, now: float, within_s: float) -> float:
+        """The longest the periodic check did not run, now or in a gap that ended within
+        the last ``within_s`` [s]: after the whole process was paused, whichever thread
+        wakes first, the others can still tell (the check may have run again already)."""
         with self._lock:
-            return 0.0 if self._last_check is None else max(0.0, now - self._last_check)
+            recent = self._pause_s if now - self._pause_end <= within_s else 0.0
+            current = 0.0 if self._last_check is None else max(0.0, now - self._last_check)
+            return max(recent, current)
 
     def check(self, now: float) -> None:
         """Fire ``on_expire(gap_s, unchecked_s)`` when armed and no kick came for longer than
@@ -298,6 +303,8 @@ class Watchdog:
         with self._lock:
             unchecked = 0.0 if self._last_check is None else now - self._last_check
             self._last_check = now
+            if unchecked > self.timeout_s / 2:
+                self._pause_s, self._pause_end = unchecked, now
             gap = now - self._last_kick
             fire = self._armed and gap > self.timeout_s
             if fire:
@@ -1078,7 +1085,7 @@ class ArmDriver(ABC):
             if late > stall_s:
                 # the watchdog's thread checks every few ms: if it did not run either, the
                 # whole process stood still (even in the middle of a cycle)
-                unchecked = self._watchdog.unchecked_s(now)
+                unchecked = self._watchdog.paused_s(now, within_s=late)
                 if unchecked > stall_s / 2:
                     cause = (
                         f"the process stalled for {unchecked * 1000:.0f} ms (no thread of it "
