@@ -6,7 +6,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-__all__ = ["CONTROL_RATE_HZ", "JointTrajectory", "fade_offset", "shift_offset"]
+__all__ = ["CONTROL_RATE_HZ", "JointTrajectory", "fade_offset", "quintic_profile", "shift_offset"]
 
 CONTROL_RATE_HZ = 100.0  # Kinova Gen2 control loop: velocity points are streamed at 100 Hz
 
@@ -81,6 +81,17 @@ class JointTrajectory:
             )
 
 
+def quintic_profile(t: np.ndarray, duration_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The rest-to-rest minimum-jerk blend from 0 to 1 over ``duration_s`` at times ``t``
+    [s]: its value, rate [1/s] and acceleration [1/s^2] (zero rate and acceleration at
+    both ends)."""
+    s = t / duration_s
+    pos = 10 * s**3 - 15 * s**4 + 6 * s**5
+    vel = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration_s
+    acc = (60 * s - 180 * s**2 + 120 * s**3) / duration_s**2
+    return pos, vel, acc
+
+
 def fade_offset(trajectory: JointTrajectory, offset_rad: np.ndarray) -> JointTrajectory:
     """``trajectory`` started ``offset_rad`` (n,) away from its first sample and blended back
     onto its own path by its end (a quintic smoothstep: the offset's velocity and
@@ -91,15 +102,12 @@ def fade_offset(trajectory: JointTrajectory, offset_rad: np.ndarray) -> JointTra
     T = trajectory.duration_s
     if T <= 0.0:
         return trajectory
-    s = (trajectory.t - trajectory.t[0]) / T
-    w = 1.0 - (10 * s**3 - 15 * s**4 + 6 * s**5)
-    dw = -(30 * s**2 - 60 * s**3 + 30 * s**4) / T
-    ddw = -(60 * s - 180 * s**2 + 120 * s**3) / T**2
+    pos, vel, acc = quintic_profile(trajectory.t - trajectory.t[0], T)
     return replace(
         trajectory,
-        q=trajectory.q + w[:, None] * offset,
-        qd=trajectory.qd + dw[:, None] * offset,
-        qdd=trajectory.qdd + ddw[:, None] * offset,
+        q=trajectory.q + (1.0 - pos)[:, None] * offset,
+        qd=trajectory.qd - vel[:, None] * offset,
+        qdd=trajectory.qdd - acc[:, None] * offset,
     )
 
 

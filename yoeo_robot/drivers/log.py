@@ -118,26 +118,23 @@ class ExecutionLog:
             status=np.array(self.status),
             message=np.array(self.message),
             backend=np.array(self.backend),
-            stop_check=np.array("" if self.stop_check is None else json.dumps(self.stop_check)),
-            compliance=np.array("" if self.compliance is None else json.dumps(self.compliance)),
-            guard=np.array("" if self.guard is None else json.dumps(self.guard)),
+            **{
+                k: np.array("" if getattr(self, k) is None else json.dumps(getattr(self, k)))
+                for k in _LOG_RECORDS
+            },
         )
 
     @classmethod
     def load_npz(cls, path: str | Path) -> ExecutionLog:
         with np.load(path, allow_pickle=False) as data:
-            check = str(data["stop_check"]) if "stop_check" in data.files else ""
-            comp = str(data["compliance"]) if "compliance" in data.files else ""
-            guard = str(data["guard"]) if "guard" in data.files else ""
+            records = {k: str(data[k]) if k in data.files else "" for k in _LOG_RECORDS}
             return cls(
                 **{k: data[k] for k in _LOG_ARRAYS},
                 period_s=float(data["period_s"]),
                 status=str(data["status"]),
                 message=str(data["message"]),
                 backend=str(data["backend"]),
-                stop_check=json.loads(check) if check else None,
-                compliance=json.loads(comp) if comp else None,
-                guard=json.loads(guard) if guard else None,
+                **{k: json.loads(text) if text else None for k, text in records.items()},
             )
 
     def to_csv(self, path: str | Path) -> None:
@@ -184,6 +181,7 @@ _LOG_ARRAYS = (
     "clipped",
     "lateness_s",
 )
+_LOG_RECORDS = ("stop_check", "compliance", "guard")  # dicts, stored as JSON text (or "")
 
 
 class LogBuilder:

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from yoeo_robot.trajectory import CONTROL_RATE_HZ, JointTrajectory
+from yoeo_robot.trajectory import CONTROL_RATE_HZ, JointTrajectory, quintic_profile
 
 __all__ = ["nearest_equivalent", "plan_joint_move"]
 
@@ -67,10 +67,7 @@ def plan_joint_move(
     steps = int(np.ceil(duration / dt - 1e-9))
     duration = steps * dt
     t = np.arange(steps + 1) * dt
-    s = t / duration
-    pos = 10 * s**3 - 15 * s**4 + 6 * s**5
-    vel = (30 * s**2 - 60 * s**3 + 30 * s**4) / duration
-    acc = (60 * s - 180 * s**2 + 120 * s**3) / duration**2
+    pos, vel, acc = quintic_profile(t, duration)
     delta = q_to - q_from
     q = q_from + pos[:, None] * delta
     q[-1] = q_to

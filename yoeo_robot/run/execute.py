@@ -163,7 +163,6 @@ def execute_plan(
     """
     first = True
     left: np.ndarray | None = None  # the planned end of a force-aware move, which may differ
-    offset: np.ndarray | None = None
     for index, seg in enumerate(plan.segments):
         if first and on_first_command is not None:
             on_first_command()
@@ -176,9 +175,7 @@ def execute_plan(
             if seg.kind == "move":
                 assert seg.trajectory is not None
                 trajectory = seg.trajectory
-                if left is not None:
-                    offset = _offset_from(arm.joint_positions(), left)
-                    left = None
+                offset = None if left is None else _offset_from(arm.joint_positions(), left)
                 if offset is not None:
                     # the held part's motion keeps the whole offset (the hand holds the part
                     # where it is); any other move fades back onto its plan
@@ -188,7 +185,6 @@ def execute_plan(
                         else fade_offset(trajectory, offset)
                     )
                     run.extra["start_offset_deg"] = np.round(np.rad2deg(offset), 3).tolist()
-                    offset = None
                 run.log = arm.execute(
                     trajectory,
                     compliance=_force_setting(arm, "compliance") if seg.compliant else None,
