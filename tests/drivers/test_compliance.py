@@ -78,6 +78,26 @@ def test_yields_across_the_path_not_along_it(robot):
     assert adm.summary()["peak_across_n"] == pytest.approx(13.0, abs=0.05)
 
 
+def test_a_twist_yields_in_every_direction(robot):
+    # the last joint turns the hand about its own axis: the tool point stays put (a knob)
+    q0 = robot.home_q
+    t = np.arange(0.0, 2.0 + 1e-9, 0.01)
+    q = q0 + np.outer(t / 2.0, np.deg2rad([0, 0, 0, 0, 0, 90.0]))
+    qd = np.tile(np.deg2rad([0, 0, 0, 0, 0, 45.0]), (len(t), 1))
+    twist = JointTrajectory(t=t, q=q, qd=qd, qdd=np.zeros_like(q))
+    adm = Admittance(ComplianceConfig(), robot.fk, twist, 0.01)
+    assert adm.twist and adm.direction is None
+    k = 50
+    for direction in np.eye(3):
+        before = adm.offset.copy()
+        adm.update(q[k], qd[k], _torque_for(robot, q[k], 13.0 * direction))
+        step = adm.offset - before
+        assert step @ direction == pytest.approx(0.002 * 10.0 * 0.01, rel=0.02)
+    # a line is not a twist: the force along it is not yielded to
+    line = _line_trajectory(robot, q0, np.array([1.0, 0.0, 0.0]))
+    assert not Admittance(ComplianceConfig(), robot.fk, line, 0.01).twist
+
+
 def test_offset_and_its_speed_are_bounded(robot):
     x = np.array([1.0, 0.0, 0.0])
     traj = _line_trajectory(robot, robot.home_q, x)

@@ -151,3 +151,62 @@ def test_every_category_is_documented():
 
     for kind in FAILURE_KINDS:
         assert kind in judge.__doc__
+
+
+def _joint_timeline(joint, on, force):
+    n = len(joint)
+    return SimpleNamespace(
+        t_s=np.arange(n) * 0.01,
+        part_joint=np.asarray(joint, dtype=float),
+        finger_on_part=np.asarray(on, dtype=bool),
+        hand_on_object_n=np.asarray(force, dtype=float),
+        arm_torque_ratio=np.full(n, 0.3),
+    )
+
+
+def _lift_then(after_joint, after_on, after_force, *, cls="hinge_lid", lifted=0.87):
+    """A part lifted to ``lifted`` by t = 3 s (the motion 0.6-3 s), released by 3.5 s, then
+    ``after_joint`` (one value per tick after the release)."""
+    joint = list(np.linspace(0.0, lifted, 301)) + [lifted] * 50 + list(after_joint)
+    n = len(joint)
+    on = [True] * 351 + list(after_on)
+    force = [10.0] * 351 + list(after_force)
+    placed = _placed(cls, "line_fixed_handle")
+    return judge_physical(
+        cls,
+        placed,
+        [0.0, 0.0],
+        [joint[-1], 0.0],
+        aimed_part=0,
+        timeline=_joint_timeline(joint, on, force),
+        grasp_closed_s=0.5,
+        motion_window_s=(0.6, 3.0),
+        released_s=3.5,
+    )
+
+
+def test_a_lid_that_falls_shut_once_let_go_was_lifted():
+    # gravity closes a lid at 50 deg once the hand has let go: the lift is what was asked
+    fall = np.linspace(0.87, 0.0, 40)
+    check = _lift_then(fall, [False] * 40, [0.0] * 40)
+    assert check.success is True, check.message
+    assert check.joint_end == 0.0 and math.isclose(check.joint_at_motion_end, 0.87)
+    assert math.isclose(check.motion_deg, math.degrees(0.87)) and check.pushed_back == 0.0
+    assert "once let go" in check.message
+
+
+def test_a_drawer_the_retreat_pushes_back_is_not_a_success():
+    back = np.linspace(0.2, 0.12, 40)
+    check = _lift_then(back, [True] * 40, [30.0] * 40, cls="slider_drawer", lifted=0.2)
+    assert check.success is False and check.category == "pushed_back"
+    assert math.isclose(check.pushed_back, 0.08, abs_tol=1e-9)
+    # the same travel lost with nothing touching it (it rolled back by itself) is not the arm's
+    alone = _lift_then(back, [False] * 40, [0.0] * 40, cls="slider_drawer", lifted=0.2)
+    assert alone.success is True and alone.pushed_back == 0.0
+
+
+def test_the_travel_judged_is_the_one_at_the_end_of_the_motion():
+    # short at the motion's end, yet knocked further afterwards: not a success
+    check = _lift_then([0.9] * 10, [False] * 10, [0.0] * 10, lifted=0.5)
+    assert check.success is False and check.category == "stalled"
+    assert math.isclose(check.joint_at_motion_end, 0.5)

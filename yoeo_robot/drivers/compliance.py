@@ -43,6 +43,17 @@ _DAMPING = 1e-3  # damped least squares near singular poses [m or rad]
 _MIN_PLAN_SPEED_MPS = 1e-3  # below this the planned direction is kept from before
 
 
+_TWIST_CHORD_M = 0.005  # a held motion whose tool point travels less than this is a twist
+
+
+def _path_length(fk: FkFn, trajectory: Any, samples: int = 12) -> float:
+    """Length of the tool point's planned path [m], from ``samples`` points along it."""
+    q = np.asarray(trajectory.q, float)
+    index = np.unique(np.linspace(0, len(q) - 1, samples).round().astype(int))
+    points = np.array([np.asarray(fk(q[i]), float)[:3, 3] for i in index])
+    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+
+
 def numeric_tool_jacobian(fk: FkFn, q: np.ndarray) -> np.ndarray:
     """Tool Jacobian (6, n) in base axes at the tool point (linear [m/rad]; angular
     [rad/rad]) of ``fk`` at ``q``, by central differences."""
@@ -98,7 +109,10 @@ class Admittance:
             - np.asarray(fk(trajectory.q[0]), float)[:3, 3]
         )
         norm = float(np.linalg.norm(chord))
-        self.direction = chord / norm if norm > 1e-6 else None
+        self.twist = norm < _TWIST_CHORD_M and _path_length(fk, trajectory) < _TWIST_CHORD_M
+        """The tool point hardly travels (a knob's twist): no direction along the path, the
+        tool yields to force in every direction."""
+        self.direction = chord / norm if norm > 1e-6 and not self.twist else None
         self.peak_force_n = 0.0
         self.peak_across_n = 0.0
         self.cycles_yielding = 0
@@ -113,7 +127,7 @@ class Admittance:
         force = wrench_from_torque(J, torque_gravity_free)[:3]
         v_plan = J[:3] @ np.asarray(qd_plan, float)
         speed = float(np.linalg.norm(v_plan))
-        if speed > _MIN_PLAN_SPEED_MPS:
+        if speed > _MIN_PLAN_SPEED_MPS and not self.twist:
             self.direction = v_plan / speed
         across = (
             force if self.direction is None else force - (force @ self.direction) * self.direction

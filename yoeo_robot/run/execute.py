@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -26,7 +26,14 @@ from yoeo_robot.planning.planner import TaskPlan
 from yoeo_robot.simcheck import ExecutedSegment
 from yoeo_robot.trajectory import fade_offset, shift_offset
 
-__all__ = ["SegmentRun", "check_plan_safety", "execute_plan", "status_of_error"]
+__all__ = [
+    "SegmentRun",
+    "check_plan_safety",
+    "execute_plan",
+    "held_motion_frame",
+    "rebase_held_motion",
+    "status_of_error",
+]
 
 
 @dataclass
@@ -144,6 +151,113 @@ def _offset_from(q_measured: np.ndarray, planned_end: np.ndarray) -> np.ndarray 
     return offset if np.abs(offset).max() > OFFSET_CARRIED_RAD else None
 
 
+REBASE_STRIDE = 10
+"""Samples between the held motion's re-based knots (0.1 s at 100 Hz); the correction is a
+cubic spline through them."""
+
+
+def _pose_error(target: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """(position, rotation vector) from ``pose`` to ``target`` (6,), base axes."""
+    from scipy.spatial.transform import Rotation
+
+    rot = Rotation.from_matrix(target[:3, :3] @ pose[:3, :3].T).as_rotvec()
+    return np.concatenate([target[:3, 3] - pose[:3, 3], rot])
+
+
+TWIST_RADIUS_M = 0.03
+"""A turn whose axis passes this close to the grasp is a twist of a part in the hand (a
+knob): the closing fingers centre the part on the hand, so the turn goes about the hand's
+own axis where it stands, not about the estimated axis."""
+
+
+def held_motion_frame(plan: Any) -> str:
+    """``part`` when the held motion turns about an axis away from the hand (a lid's hinge)
+    or moves along a line, ``hand`` for a twist (:data:`TWIST_RADIUS_M`)."""
+    axis = getattr(plan, "joint_axis", None)
+    origin = getattr(plan, "joint_origin", None)
+    grasp = getattr(plan, "grasp_pose", None)
+    poses = getattr(plan, "motion_poses", None)
+    if axis is None or origin is None or grasp is None or poses is None or len(poses) < 2:
+        return "part"
+    turn = np.asarray(poses[0], float)[:3, :3].T @ np.asarray(poses[-1], float)[:3, :3]
+    if np.arccos(np.clip((np.trace(turn) - 1.0) / 2.0, -1.0, 1.0)) < np.radians(5.0):
+        return "part"  # a pull or a push along a line
+    a = np.asarray(axis, float) / max(np.linalg.norm(axis), 1e-12)
+    d = np.asarray(grasp, float)[:3, 3] - np.asarray(origin, float)
+    radius = float(np.linalg.norm(d - a * (a @ d)))
+    return "hand" if radius < TWIST_RADIUS_M else "part"
+
+
+def rebase_held_motion(
+    trajectory: Any,
+    q_now: np.ndarray,
+    fk: Callable[[np.ndarray], np.ndarray],
+    *,
+    frame: str = "part",
+) -> Any:
+    """The held part's motion from where the hand actually grasped it.
+
+    The plan moves the tool by the part's motion (a turn about the hinge, a pull along the
+    rail) from the planned grasp. When the reach ended elsewhere (stopped at contact short of
+    the plan), the hand holds the part there. ``frame="part"``: the part's joint stays where
+    it is in the world and moves the same way, so each tool pose becomes
+    ``T_k inv(T_grasp) T_actual``; a constant joint offset (:func:`shift_offset`) turns an arc
+    about an axis displaced with the hand instead (a 28 mm short reach on a lid: the lid rose
+    37 of 50 deg). ``frame="hand"``: the tool's own motion from where it stands,
+    ``T_actual inv(T_grasp) T_k`` (a twist about the hand's axis). Joint targets by damped
+    Gauss-Newton steps of ``fk`` from the shifted plan every :data:`REBASE_STRIDE` samples,
+    the correction splined between them (velocities and accelerations follow)."""
+    from scipy.interpolate import CubicSpline
+
+    from yoeo_robot.drivers.compliance import numeric_tool_jacobian
+
+    q_plan = np.asarray(trajectory.q, float)
+    q_now = np.asarray(q_now, float)
+    n_samples = len(q_plan)
+    T_grasp = np.asarray(fk(q_plan[0]), float)
+    T_now = np.asarray(fk(q_now), float)
+    if frame == "part":
+        rel = np.linalg.inv(T_grasp) @ T_now
+
+        def moved(T: np.ndarray) -> np.ndarray:
+            return T @ rel
+
+    elif frame == "hand":
+        rel = T_now @ np.linalg.inv(T_grasp)
+
+        def moved(T: np.ndarray) -> np.ndarray:
+            return rel @ T
+
+    else:
+        raise ValueError(f"frame must be 'part' or 'hand', got {frame!r}")
+    knots = list(range(0, n_samples, REBASE_STRIDE))
+    if knots[-1] != n_samples - 1:
+        knots.append(n_samples - 1)
+    correction = q_now - q_plan[0]
+    corrections = []
+    for i in knots:
+        target = moved(np.asarray(fk(q_plan[i]), float))
+        q = q_plan[i] + correction
+        for _ in range(4):
+            err = _pose_error(target, np.asarray(fk(q), float))
+            if np.linalg.norm(err[:3]) < 1e-5 and np.linalg.norm(err[3:]) < 1e-4:
+                break
+            J = numeric_tool_jacobian(fk, q)
+            q = q + J.T @ np.linalg.solve(J @ J.T + 1e-6 * np.eye(6), err)
+        correction = q - q_plan[i]
+        corrections.append(correction)
+    if len(knots) < 2:
+        return shift_offset(trajectory, corrections[0])
+    spline = CubicSpline(trajectory.t[knots], np.array(corrections), axis=0, bc_type="natural")
+    t = trajectory.t
+    return replace(
+        trajectory,
+        q=q_plan + spline(t),
+        qd=trajectory.qd + spline(t, 1),
+        qdd=trajectory.qdd + spline(t, 2),
+    )
+
+
 def execute_plan(
     arm: Any,
     plan: TaskPlan,
@@ -179,11 +293,16 @@ def execute_plan(
                 if offset is not None:
                     # the held part's motion keeps the whole offset (the hand holds the part
                     # where it is); any other move fades back onto its plan
-                    trajectory = (
-                        shift_offset(trajectory, offset)
-                        if seg.compliant
-                        else fade_offset(trajectory, offset)
-                    )
+                    fk = getattr(getattr(arm, "limits", None), "fk", None)
+                    if seg.compliant and fk is not None:
+                        trajectory = rebase_held_motion(
+                            trajectory, left + offset, fk, frame=held_motion_frame(plan)
+                        )
+                        run.extra["held_motion_frame"] = held_motion_frame(plan)
+                    elif seg.compliant:
+                        trajectory = shift_offset(trajectory, offset)
+                    else:
+                        trajectory = fade_offset(trajectory, offset)
                     run.extra["start_offset_deg"] = np.round(np.rad2deg(offset), 3).tolist()
                 run.log = arm.execute(
                     trajectory,

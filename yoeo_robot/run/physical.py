@@ -107,6 +107,7 @@ class PhysicalRun:
             timeline=timeline,
             grasp_closed_s=None if grasp is None else grasp[1],
             motion_window_s=None if motion is None else (motion[0], motion[1]),
+            released_s=None if "release" not in self.segments else self.segments["release"][1],
             stop_reason=getattr(error, "reason", None),
             motion_completed=completed,
         )

@@ -6,8 +6,11 @@ torques, tick by tick (:class:`~yoeo_robot.sim.physics.timeline.PhysicsTimeline`
 
 1. the part acted on is the true part of the task's class whose joint moved furthest
    (relative to the class's threshold); when none moved, the one the plan aimed at;
-2. success: its joint travelled at least the class's threshold (the same
-   ``min_motion`` as the kinematic check: drawer 0.18 m, lid 45 deg, handle 27 deg, ...),
+2. success: its joint travelled at least the class's threshold by the end of the task's
+   motion, while the hand still holds it (the same ``min_motion`` as the kinematic check:
+   drawer 0.18 m, lid 45 deg, handle 27 deg, ...); what gravity does once the hand lets
+   go (a lid at 50 deg falls shut) is recorded (``joint_end``), not judged, but the arm
+   must not undo the work on its way out,
    the hand held it through the motion (a finger on it or on a fixture it carries, for at
    least :attr:`PhysicsCriteria.min_hold_share` of the motion's ticks; not for a press, which
    pushes with a closed fist), and no contact between the arm and the object or the table
@@ -24,6 +27,8 @@ missed_grasp  when the gripper had closed, no finger touched the part, and no fi
               the fingers is a grasp)
 slipped       held at the grasp, but the hand lost the part during the motion
 stalled       held, yet the part did not travel far enough (blocked, stuck, too far)
+pushed_back   travelled far enough, then the arm or the fingers pushed it back below the
+              threshold after the release (a retreat into an opened drawer)
 not_executed  the motion was not executed to its end (another fault, an interrupt)
 ============  ======================================================================
 """
@@ -45,6 +50,7 @@ FAILURE_KINDS = (
     "missed_grasp",
     "slipped",
     "stalled",
+    "pushed_back",
     "not_executed",
 )
 
@@ -69,11 +75,15 @@ class PhysicsCriteria:
         max_lost_contact_s: a part short of its travel counts as slipped (not stalled)
             when no finger touched it for this long during the motion [s] (20 control
             ticks: longer than a finger rolling over an edge).
+        touch_force_n: after the release, a tick counts as the hand touching the object when
+            a finger is on the part or any arm or finger contact with the object exceeds
+            this force [N]; the part's travel lost during such ticks is the arm's doing.
     """
 
     max_contact_force_n: float = 250.0
     min_hold_share: float = 0.8
     max_lost_contact_s: float = 0.2
+    touch_force_n: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -87,8 +97,13 @@ class PhysicsCheck:
         target_class: the task's class.
         part_index: the true part acted on.
         joint_type: ``prismatic`` or ``revolute``.
-        joint_start, joint_end: its joint coordinate before and after.
-        motion: ``|joint_end - joint_start|``; ``motion_deg`` too for revolute parts.
+        joint_start, joint_end: its joint coordinate before and after the run.
+        joint_at_motion_end: its joint coordinate when the task's motion ended, the hand
+            still holding it (None: not timed).
+        motion: the travel judged: ``|joint_at_motion_end - joint_start|`` when timed, else
+            ``|joint_end - joint_start|``; ``motion_deg`` too for revolute parts.
+        pushed_back: travel the part lost after the release while the hand touched the
+            object [m or rad] (None: not timed).
         threshold: the class's ``min_motion``.
         held_share: share of the motion's ticks with a finger on the part (None: not timed).
         grasped: a finger touched the part once the gripper had closed (None: not timed).
@@ -105,9 +120,11 @@ class PhysicsCheck:
     joint_type: str | None = None
     joint_start: float | None = None
     joint_end: float | None = None
+    joint_at_motion_end: float | None = None
     motion: float | None = None
     motion_deg: float | None = None
     threshold: float | None = None
+    pushed_back: float | None = None
     held_share: float | None = None
     grasped: bool | None = None
     peak_contact_force_n: float | None = None
@@ -141,6 +158,36 @@ def _window(t: np.ndarray, start: float | None, end: float | None) -> np.ndarray
     return (t >= lo - 1e-9) & (t <= hi + 1e-9)
 
 
+def _after_motion(
+    timeline: Any,
+    start: float,
+    motion_window_s: tuple[float | None, float | None] | None,
+    released_s: float | None,
+    criteria: PhysicsCriteria,
+) -> tuple[float | None, float | None]:
+    """The part's joint when the motion ended, and the travel it lost after the release
+    while the hand touched the object (None, None when the timeline does not say)."""
+    joint = getattr(timeline, "part_joint", None)
+    if joint is None or motion_window_s is None or motion_window_s[1] is None:
+        return None, None
+    t = np.asarray(timeline.t_s, dtype=float)
+    joint = np.asarray(joint, dtype=float)
+    ended = np.flatnonzero(t <= motion_window_s[1] + 1e-9)
+    if not len(ended) or len(joint) != len(t):
+        return None, None
+    at_end = float(joint[ended[-1]])
+    gone = motion_window_s[1] if released_s is None else max(released_s, motion_window_s[1])
+    after = np.flatnonzero(t > gone + 1e-9)
+    if not len(after):
+        return at_end, 0.0
+    on = np.asarray(timeline.finger_on_part, dtype=bool)
+    force = np.asarray(timeline.hand_on_object_n, dtype=float)
+    travel = np.abs(joint - start)
+    lost = np.clip(travel[after - 1] - travel[after], 0.0, None)
+    touched = on[after] | (force[after] > criteria.touch_force_n)
+    return at_end, float(lost[touched].sum())
+
+
 def judge_physical(
     target_class: str,
     placed: Any,
@@ -151,6 +198,7 @@ def judge_physical(
     timeline: Any = None,
     grasp_closed_s: float | None = None,
     motion_window_s: tuple[float | None, float | None] | None = None,
+    released_s: float | None = None,
     stop_reason: str | None = None,
     motion_completed: bool = True,
     criteria: PhysicsCriteria | None = None,
@@ -168,6 +216,8 @@ def judge_physical(
         grasp_closed_s: simulated time when the gripper had closed on the part (None: the
             task does not close it there).
         motion_window_s: simulated start and end of the motion segment.
+        released_s: simulated time when the hand had let go of the part (the release's
+            end; None: the motion's end).
         stop_reason: the driver's stop reason when it stopped the arm (``torque`` ...).
         motion_completed: the motion segment ran to its end.
         criteria: the bounds (default :class:`PhysicsCriteria`).
@@ -200,16 +250,26 @@ def judge_physical(
     part = placed.obj.parts[k]
     revolute = part.joint.joint_type == JointType.revolute
     joint_type = "revolute" if revolute else "prismatic"
-    motion = travel[k]
+    at_motion_end, pushed = _after_motion(
+        timeline if k == aimed_part else None,
+        float(start[k]),
+        motion_window_s,
+        released_s,
+        criteria,
+    )
+    final = travel[k]
+    motion = final if at_motion_end is None else abs(at_motion_end - float(start[k]))
     common: dict[str, Any] = dict(
         target_class=target_class,
         part_index=k,
         joint_type=joint_type,
         joint_start=float(start[k]),
         joint_end=float(end[k]),
+        joint_at_motion_end=at_motion_end,
         motion=motion,
         motion_deg=math.degrees(motion) if revolute else None,
         threshold=min_motion,
+        pushed_back=pushed,
         criteria=bounds,
     )
 
@@ -279,8 +339,19 @@ def judge_physical(
         )
     held = press or held_share is None or held_share >= criteria.min_hold_share
     if motion >= min_motion and held:
+        if final < min_motion and pushed is not None and pushed >= 0.5 * (motion - final):
+            return PhysicsCheck(
+                False,
+                "pushed_back",
+                f"the {target_class} moved {amount(motion)}, then the arm pushed it back to "
+                f"{amount(final)} after the release",
+                **common,
+            )
         how = "" if held_share is None or press else f", held {held_share:.0%} of the motion"
-        return PhysicsCheck(True, None, f"the {target_class} moved {amount(motion)}{how}", **common)
+        after = "" if final >= min_motion else f"; {amount(final)} once let go"
+        return PhysicsCheck(
+            True, None, f"the {target_class} moved {amount(motion)}{how}{after}", **common
+        )
     if not motion_completed:
         return PhysicsCheck(
             False,
