@@ -17,6 +17,9 @@ handle:
   faces: [+z, +y]               # on the top or the free edge (not a side handle of the box)
   max_face_distance_m: 0.06
   face_margin_m: 0.02
+  # The simulated scenes keep lids carrying such a handle: a flush lid's free edge leaves
+  # the fingers no room under it (docs/physics.md), so no grasp of this hand lifts it.
+  required_in_sim: true
   grasp:
     point: [0.0, 0.0, 0.0]      # handle box centre
     approach: [0.0, 0.0, -1.0]  # (replaced by the face the handle stands on)

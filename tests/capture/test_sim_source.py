@@ -62,6 +62,47 @@ def test_accept_callback_rejects_until_it_agrees(world):
         make_sim_scene(0, DRAWER, world=world, accept=lambda placed: "never")
 
 
+def test_keep_refusals_do_not_use_up_the_objects(world):
+    from yoeo_robot.capture import sim
+
+    kept, accepted = [], []
+
+    def keep(placed):
+        kept.append(placed.category)
+        return None if len(kept) % 4 == 0 else "no handle"
+
+    def accept(placed):
+        accepted.append(placed.category)
+        return "never"
+
+    with pytest.raises(RuntimeFailure, match=r"in 50 objects \((\d+) drawn"):
+        make_sim_scene(0, DRAWER, world=world, keep=keep, accept=accept)
+    # the objects the cheap test refused did not count: 50 went on to be placed (a few of
+    # them found no placement) and to the full test, with three refusals before each
+    assert 40 <= len(accepted) <= sim._MAX_OBJECTS and len(kept) >= 4 * len(accepted)
+
+
+def test_a_lid_task_that_needs_a_handle_gets_a_lid_with_one():
+    from yoeo_robot.planning.policy import find_handle
+    from yoeo_robot.planning.task import load_task
+
+    task = load_task("hinge_lid")
+    assert task.handle is not None and task.handle.required_in_sim
+    lid = CLASS_IDS["hinge_lid"]
+    world = default_world(0)
+    for seed in range(3):
+        _, placed, _ = make_sim_scene(
+            seed,
+            lid,
+            world=world,
+            keep=lambda p: None
+            if find_handle(task, true_parts(p), p.target_part) is not None
+            else "no handle",
+        )
+        handle = find_handle(task, true_parts(placed), placed.target_part)
+        assert handle is not None and placed.obj.parts[handle].parent == placed.target_part
+
+
 def test_true_parts_and_body_box_are_in_the_base_frame(world):
     _, placed, _ = make_sim_scene(2, DRAWER, world=world)
     parts = true_parts(placed)

@@ -39,6 +39,7 @@ HANDLE_FOLD_FRACTION = (0.4, 0.75)
 """A bucket-style handle starts folded to this fraction of its joint limit (uniform)."""
 
 _MAX_OBJECTS = 50
+_MAX_DRAWS = 500  # objects drawn in all, those a cheap ``keep`` refused included
 
 
 @dataclass(frozen=True, eq=False)
@@ -120,13 +121,16 @@ def make_sim_scene(
     world: Any = None,
     required_travel: float | None = None,
     accept: Callable[[Any], str | None] | None = None,
+    keep: Callable[[Any], str | None] | None = None,
 ):
     """The placed object of scene ``seed`` (deterministic): ``(world, placed, states)``.
 
     ``required_travel`` [m or rad]: every part of ``target_class`` must be able to move this
     far. ``accept(placed)`` returns None for a usable scene or the reason it is not (e.g.
-    no plan exists on the true geometry). Raises :class:`RuntimeFailure` when no usable
-    scene is found in 50 draws.
+    no plan exists on the true geometry). ``keep(placed)``: a cheap test of the same kind
+    asked first (e.g. the target carries a handle), whose refusals do not count against
+    the 50 objects (at most 500 drawn in all). Raises :class:`RuntimeFailure` when no
+    usable scene is found.
     """
     from yoeo_robot.sim.world import default_world, place_object
     from yoeo_robot.synth.objects import generate_object
@@ -136,7 +140,9 @@ def make_sim_scene(
     world = world if world is not None else default_world(0)
     rng = np.random.default_rng([int(seed), 5501])
     reasons: list[str] = []
-    for _ in range(_MAX_OBJECTS):
+    tried = drawn = 0
+    while tried < _MAX_OBJECTS and drawn < _MAX_DRAWS:
+        drawn += 1
         obj = generate_object(None, rng, require_class=int(target_class))
         states = _rest_states(obj, rng)
         wanted = [k for k, p in enumerate(obj.parts) if p.class_id == int(target_class)]
@@ -146,8 +152,15 @@ def make_sim_scene(
         try:
             placed = place_object(world, obj, rng, require_class=int(target_class))
         except InputError as exc:
+            tried += 1
             reasons.append(exc.one_line())
             continue
+        kept = keep(placed) if keep is not None else None
+        if kept is not None:
+            reasons.append(f"{obj.category}: {kept}")
+            obj.set_joint_states(states)
+            continue
+        tried += 1
         reason = accept(placed) if accept is not None else None
         if reason is not None:
             reasons.append(f"{obj.category}: {reason}")
@@ -156,8 +169,8 @@ def make_sim_scene(
         obj.set_joint_states(states)
         return world, placed, states
     raise RuntimeFailure(
-        f"sim:{seed}: no usable {CLASS_NAMES[int(target_class)]} scene in {_MAX_OBJECTS} "
-        f"objects (last: {reasons[-1] if reasons else 'none'})"
+        f"sim:{seed}: no usable {CLASS_NAMES[int(target_class)]} scene in {tried} "
+        f"objects ({drawn} drawn; last: {reasons[-1] if reasons else 'none'})"
     )
 
 

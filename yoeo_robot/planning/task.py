@@ -128,6 +128,14 @@ class HandleSpec(StrictModel):
         ),
     )
     grasp: GraspSpec
+    required_in_sim: bool = Field(
+        default=False,
+        description=(
+            "the built-in simulated scenes keep only targets carrying such a handle (the"
+            " kinematic and the physics world alike): the task's own grasp cannot act on the"
+            " sim's targets without one (a flush lid's edge leaves the fingers no room)"
+        ),
+    )
 
     @field_validator("classes")
     @classmethod

@@ -110,6 +110,7 @@ def sim_scene(config: RunConfig, res: RunResources, q_start: np.ndarray) -> SimS
     from yoeo_robot.parts import CLASS_IDS
     from yoeo_robot.planning.collision import Table, WorkspaceBox
     from yoeo_robot.planning.planner import PlannerConfig, plan_task
+    from yoeo_robot.planning.policy import find_handle
 
     spec = parse_source(config.source)
     seed = spec.seed if spec.seed is not None else config.seed
@@ -121,6 +122,13 @@ def sim_scene(config: RunConfig, res: RunResources, q_start: np.ndarray) -> SimS
 
     def grown(box: ObjectBox) -> ObjectBox:
         return replace(box, extents=np.asarray(box.extents) + 2.0 * SCENE_BOX_MARGIN_M)
+
+    handle_needed = res.task.handle is not None and res.task.handle.required_in_sim
+
+    def keep(placed: PlacedObject) -> str | None:
+        if handle_needed and find_handle(res.task, true_parts(placed), placed.target_part) is None:
+            return "no handle on the target where the task grasps one (handle.required_in_sim)"
+        return None
 
     def accept(placed: PlacedObject) -> str | None:
         if not in_view(res.world, placed, placed.target_part):
@@ -143,7 +151,7 @@ def sim_scene(config: RunConfig, res: RunResources, q_start: np.ndarray) -> SimS
 
     target_class = CLASS_IDS[res.task.target_class]
     world, placed, states = make_sim_scene(
-        seed, target_class, world=res.world, required_travel=travel, accept=accept
+        seed, target_class, world=res.world, required_travel=travel, accept=accept, keep=keep
     )
     return SimScene(seed, target_class, world, placed, states)
 
