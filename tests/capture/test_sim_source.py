@@ -75,11 +75,12 @@ def test_keep_refusals_do_not_use_up_the_objects(world):
         accepted.append(placed.category)
         return "never"
 
-    with pytest.raises(RuntimeFailure, match=r"in 50 objects \((\d+) drawn"):
+    with pytest.raises(RuntimeFailure, match=rf"in {sim._MAX_OBJECTS} objects \((\d+) drawn"):
         make_sim_scene(0, DRAWER, world=world, keep=keep, accept=accept)
-    # the objects the cheap test refused did not count: 50 went on to be placed (a few of
+    # the objects the cheap test refused did not count: all went on to be placed (a few of
     # them found no placement) and to the full test, with three refusals before each
-    assert 40 <= len(accepted) <= sim._MAX_OBJECTS and len(kept) >= 4 * len(accepted)
+    assert 0.8 * sim._MAX_OBJECTS <= len(accepted) <= sim._MAX_OBJECTS
+    assert len(kept) >= 4 * len(accepted)
 
 
 def test_a_lid_task_that_needs_a_handle_gets_a_lid_with_one():

@@ -175,3 +175,20 @@ def test_coarse_check_with_bounds_finds_what_querying_every_sample_finds(robot):
         assert fast.min_object_link == full.min_object_link
         assert fast.min_table_clearance_m == pytest.approx(full.min_table_clearance_m, abs=1e-6)
         assert fast.min_object_clearance_m == pytest.approx(full.min_object_clearance_m, abs=1e-6)
+
+
+def test_clearance_at_names_the_closest_link_and_goes_negative_inside():
+    from yoeo_robot.planning.collision import clearance_at
+    from yoeo_robot.planning.robot import load_robot
+
+    robot = load_robot("j2n6s300")
+    q = robot.home_q
+    tool = robot.fk(q)
+    around = np.eye(4)
+    around[:3, 3] = tool[:3, 3]
+    inside, link = clearance_at(robot, q, ObjectBox(around, np.full(3, 0.04)))
+    assert inside < 0.0 and link in ("fingers", "link_6", "link_5")
+    far = around.copy()
+    far[:3, 3] = tool[:3, 3] + np.array([0.0, 0.0, 1.5])
+    gap, _ = clearance_at(robot, q, ObjectBox(far, np.full(3, 0.04)))
+    assert gap > 0.5

@@ -38,7 +38,7 @@ __all__ = [
 HANDLE_FOLD_FRACTION = (0.4, 0.75)
 """A bucket-style handle starts folded to this fraction of its joint limit (uniform)."""
 
-_MAX_OBJECTS = 50
+_MAX_OBJECTS = 100  # objects placed and tested
 _MAX_DRAWS = 500  # objects drawn in all, those a cheap ``keep`` refused included
 
 
@@ -129,7 +129,7 @@ def make_sim_scene(
     far. ``accept(placed)`` returns None for a usable scene or the reason it is not (e.g.
     no plan exists on the true geometry). ``keep(placed)``: a cheap test of the same kind
     asked first (e.g. the target carries a handle), whose refusals do not count against
-    the 50 objects (at most 500 drawn in all). Raises :class:`RuntimeFailure` when no
+    the 100 objects (at most 500 drawn in all). Raises :class:`RuntimeFailure` when no
     usable scene is found.
     """
     from yoeo_robot.sim.world import default_world, place_object

@@ -28,6 +28,7 @@ __all__ = [
     "Table",
     "WorkspaceBox",
     "check_trajectory",
+    "clearance_at",
     "link_displacement_bounds",
     "object_box_from_parts",
 ]
@@ -271,6 +272,15 @@ class _Scene:
             self.robot.to_pin(q),
         )
         return np.array([r.min_distance for r in self.geom_data.distanceResults])
+
+
+def clearance_at(robot: RobotModel, q: np.ndarray, box: ObjectBox) -> tuple[float, str]:
+    """The arm's (and the finger envelope's) closest approach to ``box`` at ``q`` [m, signed:
+    negative inside] and the link that comes closest."""
+    scene = _Scene(robot, None, box)
+    d = scene.distances(np.asarray(q, dtype=float))
+    i = int(np.argmin(d))
+    return float(d[i]), scene.box_pairs[i][1]
 
 
 def _lower_bounds(

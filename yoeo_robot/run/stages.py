@@ -19,6 +19,10 @@ from yoeo_robot.errors import ConfigError, SafetyRefusal, YoeoError
 from yoeo_robot.partfit.base import labelled_points, object_labels, refine_in_base
 from yoeo_robot.run.config import RunConfig
 from yoeo_robot.run.obstacles import SCENE_BACK_OFF_SHARES, SCENE_BOX_MARGIN_M
+
+START_CLEARANCE_M = 0.02
+"""A sim scene's object stands at least this far from the arm at its start pose (links and
+the finger envelope, against the object's body box grown by the scene margin) [m]."""
 from yoeo_robot.run.resources import RunResources
 
 if TYPE_CHECKING:
@@ -108,7 +112,7 @@ def sim_scene(config: RunConfig, res: RunResources, q_start: np.ndarray) -> SimS
     from yoeo_robot.capture.base import parse_source
     from yoeo_robot.capture.sim import body_box, in_view, make_sim_scene, true_parts
     from yoeo_robot.parts import CLASS_IDS
-    from yoeo_robot.planning.collision import Table, WorkspaceBox
+    from yoeo_robot.planning.collision import ObjectBox, Table, WorkspaceBox, clearance_at
     from yoeo_robot.planning.planner import PlannerConfig, plan_task
     from yoeo_robot.planning.policy import find_handle
 
@@ -133,6 +137,14 @@ def sim_scene(config: RunConfig, res: RunResources, q_start: np.ndarray) -> SimS
     def accept(placed: PlacedObject) -> str | None:
         if not in_view(res.world, placed, placed.target_part):
             return "the target part is not wholly in the camera's view"
+        boxes = [grown(body_box(placed))] + [
+            grown(ObjectBox(_pose(part.R, part.t), part.extents)) for part in true_parts(placed)
+        ]  # the body, and every part where it stands (a door left open sticks out)
+        gap, link = min(clearance_at(res.robot, q_start, box) for box in boxes)
+        if gap < START_CLEARANCE_M:
+            # the object stands where the arm starts: in the physics world the hand would
+            # start pressed into it
+            return f"the arm's start pose leaves {link} {gap * 1000:.0f} mm from the object"
         try:
             plan_task(
                 res.task,
@@ -154,6 +166,13 @@ def sim_scene(config: RunConfig, res: RunResources, q_start: np.ndarray) -> SimS
         seed, target_class, world=res.world, required_travel=travel, accept=accept, keep=keep
     )
     return SimScene(seed, target_class, world, placed, states)
+
+
+def _pose(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = t
+    return T
 
 
 def capture_view(
