@@ -6,7 +6,8 @@ description: Raise a hinge_handle 30 deg, grasping its apex.
 target_class: hinge_handle
 grasp:
   point: [0.0, 0.0, 0.5]        # the apex
-  offset_m: [0.0, 0.0, -0.005]
+  offset_m: [0.0, 0.0, 0.015]   # 1.5 cm outside it: the bar lies inside the closing
+                                # fingers, not at the palm (physics, dev seeds: 16 -> 21 of 30)
   approach: [0.0, 0.0, -1.0]    # from outside the arch toward the pivot line
   closing: [0.0, 1.0, 0.0]      # across the bar
 pre_grasp_m: 0.10
