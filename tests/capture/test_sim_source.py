@@ -96,9 +96,9 @@ def test_a_lid_task_that_needs_a_handle_gets_a_lid_with_one():
             seed,
             lid,
             world=world,
-            keep=lambda p: None
-            if find_handle(task, true_parts(p), p.target_part) is not None
-            else "no handle",
+            keep=lambda p: (
+                None if find_handle(task, true_parts(p), p.target_part) is not None else "no handle"
+            ),
         )
         handle = find_handle(task, true_parts(placed), placed.target_part)
         assert handle is not None and placed.obj.parts[handle].parent == placed.target_part

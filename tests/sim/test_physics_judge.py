@@ -168,7 +168,6 @@ def _lift_then(after_joint, after_on, after_force, *, cls="hinge_lid", lifted=0.
     """A part lifted to ``lifted`` by t = 3 s (the motion 0.6-3 s), released by 3.5 s, then
     ``after_joint`` (one value per tick after the release)."""
     joint = list(np.linspace(0.0, lifted, 301)) + [lifted] * 50 + list(after_joint)
-    n = len(joint)
     on = [True] * 351 + list(after_on)
     force = [10.0] * 351 + list(after_force)
     placed = _placed(cls, "line_fixed_handle")

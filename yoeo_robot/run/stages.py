@@ -19,10 +19,6 @@ from yoeo_robot.errors import ConfigError, SafetyRefusal, YoeoError
 from yoeo_robot.partfit.base import labelled_points, object_labels, refine_in_base
 from yoeo_robot.run.config import RunConfig
 from yoeo_robot.run.obstacles import SCENE_BACK_OFF_SHARES, SCENE_BOX_MARGIN_M
-
-START_CLEARANCE_M = 0.02
-"""A sim scene's object stands at least this far from the arm at its start pose (links and
-the finger envelope, against the object's body box grown by the scene margin) [m]."""
 from yoeo_robot.run.resources import RunResources
 
 if TYPE_CHECKING:
@@ -37,6 +33,10 @@ if TYPE_CHECKING:
     from yoeo_robot.runs import RunRecord
     from yoeo_robot.segmentation.base import Segmentation
     from yoeo_robot.sim.world import PlacedObject, SimWorld
+
+START_CLEARANCE_M = 0.02
+"""A sim scene's object stands at least this far from the arm at its start pose (links and
+the finger envelope, against the object's body box grown by the scene margin) [m]."""
 
 __all__ = [
     "LocatedParts",
