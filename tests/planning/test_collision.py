@@ -192,3 +192,25 @@ def test_clearance_at_names_the_closest_link_and_goes_negative_inside():
     far[:3, 3] = tool[:3, 3] + np.array([0.0, 0.0, 1.5])
     gap, _ = clearance_at(robot, q, ObjectBox(far, np.full(3, 0.04)))
     assert gap > 0.5
+
+
+@pytest.mark.parametrize("name", ["j2n6s300", "j2s6s300", "j2s6s200"])
+def test_the_geometry_past_joint_6_is_round_about_its_axis(name):
+    # the planner does not re-check a flipped grasp whose joints 1-5 move as a refused one's:
+    # that holds only while every collision shape past joint 6 is round about its axis
+    from yoeo_robot.planning.collision import clearance_at
+    from yoeo_robot.planning.robot import load_robot
+
+    robot = load_robot(name)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        q = robot.home_q + rng.normal(0.0, 0.3, 6)
+        tool = robot.fk(q)
+        T = np.eye(4)
+        T[:3, 3] = tool[:3, 3] + rng.normal(0.0, 0.05, 3)
+        box = ObjectBox(T, rng.uniform(0.02, 0.1, 3))
+        turned = q.copy()
+        turned[5] += np.pi * rng.uniform(0.2, 1.0)
+        a, _ = clearance_at(robot, q, box)
+        b, _ = clearance_at(robot, turned, box)
+        assert a == pytest.approx(b, abs=1e-6)

@@ -678,6 +678,27 @@ def _summary(
     )
 
 
+SAME_PATH_RAD = 1e-3
+"""Two grasp choices whose joint paths agree in joints 1-5 to this [rad] sweep the same
+volume: everything past joint 6 (the hand, the finger envelope, the tool point) is round
+about its axis and joint 6 turns without limits."""
+
+
+def _same_arm_path(a: _Attempt, b: _Attempt) -> bool:
+    """Whether two attempts move joints 1-5 alike (the flipped grasp of a refused one:
+    the same collisions and workspace exits, so it is not timed and checked again)."""
+    for x, y in (
+        (a.q_pre, b.q_pre),
+        (a.reach, b.reach),
+        (a.motion, b.motion),
+        (a.back_off, b.back_off),
+    ):
+        x, y = np.atleast_2d(x), np.atleast_2d(y)
+        if x.shape != y.shape or np.abs(x[:, :5] - y[:, :5]).max() > SAME_PATH_RAD:
+            return False
+    return True
+
+
 def plan_task(
     task: TaskSpec,
     parts: list[PartEstimate],
@@ -727,6 +748,7 @@ def plan_task(
     flips = [False, True] if config.try_flipped_grasp else [False]
     first_error: SafetyRefusal | None = None
     tried = 0
+    refused: list[_Attempt] = []  # refused for a collision or the workspace, before timing
     for flip in flips:
         poses = resolve_task_poses(task, parts, index, flip=flip, path_config=config.path)
         # lazily: the further IK answers are searched only if the first one fails
@@ -743,8 +765,11 @@ def plan_task(
                 first_error = first_error or exc
                 break
             tried += 1
+            attempt = None
             try:
                 attempt = _follow_task(robot, task, poses, candidate.q, config)
+                if flip and any(_same_arm_path(attempt, done) for done in refused):
+                    continue  # the refused arm path again, the hand turned about joint 6
                 segments, ratios, reports = _time_and_check(
                     robot,
                     task,
@@ -758,6 +783,9 @@ def plan_task(
                 )
             except SafetyRefusal as exc:
                 first_error = first_error or exc
+                timed = isinstance(exc, CollisionRefusal | WorkspaceExit)
+                if timed and attempt is not None and not flip:
+                    refused.append(attempt)
                 continue
             if flip:
                 notes.append("grasp turned 180 deg about the approach axis")
