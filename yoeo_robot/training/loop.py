@@ -200,6 +200,7 @@ class _Dist:
     rank: int = 0
     world: int = 1
     local_rank: int = 0
+    owned: bool = False  # this process group was started here (and is destroyed here)
 
     @property
     def main(self) -> bool:
@@ -212,9 +213,11 @@ def _setup_distributed(device_type: str) -> _Dist:
     world = int(os.environ.get("WORLD_SIZE", "1"))
     if world <= 1:
         return _Dist()
-    if not dist.is_initialized():
+    owned = not dist.is_initialized()
+    if owned:
         dist.init_process_group(backend="nccl" if device_type == "cuda" else "gloo")
-    return _Dist(dist.get_rank(), dist.get_world_size(), int(os.environ.get("LOCAL_RANK", "0")))
+    local = int(os.environ.get("LOCAL_RANK", "0"))
+    return _Dist(dist.get_rank(), dist.get_world_size(), local, owned)
 
 
 def _resolve_device(name: str, dist_info: _Dist) -> Any:
@@ -593,6 +596,10 @@ def train(config: TrainConfig, show_progress: bool = True) -> TrainResult:
         import torch.distributed as dist
 
         dist.barrier()
+        if dist_info.owned:
+            # left to the interpreter's exit, the gloo group's threads were sometimes torn
+            # down while joinable ("terminate called without an active exception", SIGABRT)
+            dist.destroy_process_group()
     return TrainResult(
         best_path=out,
         last_path=last_path,
