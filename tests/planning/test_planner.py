@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import itertools
+import json
 from pathlib import Path
 
 import numpy as np
@@ -99,6 +100,20 @@ def test_save_and_load_roundtrip(robot, tmp_path):
         np.testing.assert_allclose(a.trajectory.q, b.trajectory.q)
         np.testing.assert_allclose(a.trajectory.qd, b.trajectory.qd)
         assert a.phase == b.phase
+        # a replayed plan keeps its force-aware moves (the guarded reach, the compliant motion)
+        assert (a.compliant, a.guarded) == (b.compliant, b.guarded)
+    assert [s.name for s in loaded.moves if s.guarded] == ["reach"]
+    assert [s.name for s in loaded.moves if s.compliant] == ["motion"]
+    # a plan saved before the flags existed gets the planner's rule
+    data = json.loads(paths["plan"].read_text())
+    for item in data["segments"]:
+        item.pop("compliant", None)
+        item.pop("guarded", None)
+    paths["plan"].write_text(json.dumps(data))
+    older = TaskPlan.load(tmp_path / "plan")
+    assert [(s.name, s.guarded, s.compliant) for s in older.moves] == [
+        (s.name, s.guarded, s.compliant) for s in plan.moves
+    ]
     np.testing.assert_allclose(loaded.grasp_pose, plan.grasp_pose)
     assert loaded.summary == plan.summary
     assert loaded.object_box is not None

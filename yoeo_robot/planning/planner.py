@@ -241,6 +241,8 @@ class TaskPlan:
                     duration_s=seg.duration_s,
                     q_from_deg=np.degrees(seg.trajectory.q[0]).tolist(),
                     q_to_deg=np.degrees(seg.trajectory.q[-1]).tolist(),
+                    compliant=seg.compliant,
+                    guarded=seg.guarded,
                 )
             segments.append(item)
         return {
@@ -312,6 +314,12 @@ class TaskPlan:
         except (OSError, KeyError, ValueError) as exc:
             raise InputError(f"cannot read trajectory: {exc}", path=npz) from None
         segments = []
+        # a plan saved without the force-aware flags gets the planner's rule: the reach onto
+        # a grasp the hand closes on is guarded, the motion after it compliant
+        closes = any(
+            item["kind"] == "gripper" and item["name"] == "grasp" and item["command"] == "close"
+            for item in data["segments"]
+        )
         for item in data["segments"]:
             if item["kind"] == "gripper":
                 segments.append(
@@ -342,7 +350,15 @@ class TaskPlan:
                 phase_names=traj.phase_names,
             )
             segments.append(
-                Segment("move", item["name"], item["description"], piece, phase=item["phase"])
+                Segment(
+                    "move",
+                    item["name"],
+                    item["description"],
+                    piece,
+                    phase=item["phase"],
+                    compliant=bool(item.get("compliant", closes and item["name"] == "motion")),
+                    guarded=bool(item.get("guarded", closes and item["name"] == "reach")),
+                )
             )
         box = data.get("object_box")
         return cls(
