@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -110,3 +111,19 @@ def test_a_batch_that_fails_every_trial_exits_1_with_its_summary(tmp_path):
     assert summary["failed"] == 2 and summary["passed"] is False
     usage = run_cli("run", "--task", "drawer", "--mock-arm", "--min-success", "0.5", cwd=tmp_path)
     assert usage.returncode == 2 and "--min-success is for a batch" in usage.stderr
+
+
+def test_one_trial_of_a_batch_replays_with_the_batch_calibration(tmp_path, arm_calibration):
+    """A batch keeps one calibration copy in its folder, none in each trial's: replaying a
+    trial reads the batch's."""
+    args = (
+        "run", "--task", "drawer", "--mock-arm", "--oracle", "--trials", "1", "--seed", "0",
+        "--calibration", str(arm_calibration), "--no-pictures", "--json",
+    )  # fmt: skip
+    result = run_cli(*args, cwd=tmp_path)
+    summary = one_json(result.stdout)
+    (batch,) = (tmp_path / "runs").glob("*_drawer_trials")
+    trial = Path(summary["runs"][0]["run_dir"])
+    assert (batch / "calibration.yaml").is_file() and not (trial / "calibration.yaml").exists()
+    replay = run_cli("replay", str(trial), "--mock-arm", "--json", cwd=tmp_path)
+    assert replay.returncode == 0, replay.stderr

@@ -222,10 +222,22 @@ def _check_record(run: RunInfo) -> None:
         raise InputError(text, path=run.folder)
 
 
+def _calibration_file(run: RunInfo) -> Path:
+    """The record's calibration copy: its own, or, for one trial of a batch, the batch's
+    (``--trials`` keeps one copy in the batch folder)."""
+    own = run.folder / "calibration.yaml"
+    batch = run.folder.parent
+    if not own.is_file() and (batch / "trials.json").is_file():
+        shared = batch / "calibration.yaml"
+        if shared.is_file():
+            return shared
+    return own
+
+
 def _recorded_calibration(run: RunInfo) -> Any:
     from yoeo_robot.calibration.result import load_calibration
 
-    path = run.folder / "calibration.yaml"
+    path = _calibration_file(run)
     if not path.is_file():
         raise InputError(
             "missing from the record: the arm its plan was made for is unknown; nothing moved",
@@ -277,7 +289,7 @@ def physics_replay_world(run: RunInfo, plan: Any) -> tuple[Any, Any]:
         )
     truth = json.loads(truth_path.read_text())
     data = dict(run.config)
-    data["calibration"] = str(run.folder / "calibration.yaml")
+    data["calibration"] = str(_calibration_file(run))
     data["pictures"] = False
     data["rerun"] = None
     config = RunConfig.model_validate(data)
