@@ -633,10 +633,8 @@ def moved_part_boxes(
         if i is None:
             continue
         part = parts[i]
-        T = np.eye(4)
-        T[:3, :3] = np.asarray(part.R, float)
-        T[:3, 3] = np.asarray(part.t, float)
-        out.append((f"moved {part.class_name} box", ObjectBox(moved @ T, np.asarray(part.extents))))
+        box = ObjectBox(moved @ part.pose, np.asarray(part.extents))
+        out.append((f"moved {part.class_name} box", box))
     return out
 
 

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from yoeo_robot.geometry import invert, rotation_angle_rad
 from yoeo_robot.planning.planner import TaskPlan
 from yoeo_robot.simcheck import ExecutedSegment
 from yoeo_robot.trajectory import fade_offset, shift_offset
@@ -180,7 +181,7 @@ def held_motion_frame(plan: Any) -> str:
     if axis is None or origin is None or grasp is None or poses is None or len(poses) < 2:
         return "part"
     turn = np.asarray(poses[0], float)[:3, :3].T @ np.asarray(poses[-1], float)[:3, :3]
-    if np.arccos(np.clip((np.trace(turn) - 1.0) / 2.0, -1.0, 1.0)) < np.radians(5.0):
+    if rotation_angle_rad(turn) < np.radians(5.0):
         return "part"  # a pull or a push along a line
     a = np.asarray(axis, float) / max(np.linalg.norm(axis), 1e-12)
     d = np.asarray(grasp, float)[:3, 3] - np.asarray(origin, float)
@@ -217,13 +218,13 @@ def rebase_held_motion(
     T_grasp = np.asarray(fk(q_plan[0]), float)
     T_now = np.asarray(fk(q_now), float)
     if frame == "part":
-        rel = np.linalg.inv(T_grasp) @ T_now
+        rel = invert(T_grasp) @ T_now
 
         def moved(T: np.ndarray) -> np.ndarray:
             return T @ rel
 
     elif frame == "hand":
-        rel = T_now @ np.linalg.inv(T_grasp)
+        rel = T_now @ invert(T_grasp)
 
         def moved(T: np.ndarray) -> np.ndarray:
             return rel @ T
@@ -295,10 +296,9 @@ def execute_plan(
                     # where it is); any other move fades back onto its plan
                     fk = getattr(getattr(arm, "limits", None), "fk", None)
                     if seg.compliant and fk is not None:
-                        trajectory = rebase_held_motion(
-                            trajectory, left + offset, fk, frame=held_motion_frame(plan)
-                        )
-                        run.extra["held_motion_frame"] = held_motion_frame(plan)
+                        frame = held_motion_frame(plan)
+                        trajectory = rebase_held_motion(trajectory, left + offset, fk, frame=frame)
+                        run.extra["held_motion_frame"] = frame
                     elif seg.compliant:
                         trajectory = shift_offset(trajectory, offset)
                     else:

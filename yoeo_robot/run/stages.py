@@ -138,7 +138,7 @@ def sim_scene(config: RunConfig, res: RunResources, q_start: np.ndarray) -> SimS
         if not in_view(res.world, placed, placed.target_part):
             return "the target part is not wholly in the camera's view"
         boxes = [grown(body_box(placed))] + [
-            grown(ObjectBox(_pose(part.R, part.t), part.extents)) for part in true_parts(placed)
+            grown(ObjectBox(part.pose, part.extents)) for part in true_parts(placed)
         ]  # the body, and every part where it stands (a door left open sticks out)
         gap, link = min(clearance_at(res.robot, q_start, box) for box in boxes)
         if gap < START_CLEARANCE_M:
@@ -166,13 +166,6 @@ def sim_scene(config: RunConfig, res: RunResources, q_start: np.ndarray) -> SimS
         seed, target_class, world=res.world, required_travel=travel, accept=accept, keep=keep
     )
     return SimScene(seed, target_class, world, placed, states)
-
-
-def _pose(R: np.ndarray, t: np.ndarray) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = R
-    T[:3, 3] = t
-    return T
 
 
 def capture_view(
