@@ -19,6 +19,7 @@ from yoeo_robot.geometry import transform_points
 from yoeo_robot.partfit.arch import fit_arch
 from yoeo_robot.partfit.drawer import fit_front, panel_handle
 from yoeo_robot.partfit.geometry import facing_direction
+from yoeo_robot.partfit.lid import lid_handles
 from yoeo_robot.partfit.protocol import FitContext, Refinement, unchanged
 from yoeo_robot.partfit.registry import FIXED_HANDLES, HANDLE_BEARING, base_fitter, no_face
 from yoeo_robot.parts import CLASS_IDS, PartEstimate
@@ -140,6 +141,9 @@ def refine_in_base(
     for i, (part, note) in enumerate(zip(refined, notes, strict=True)):
         if int(part.class_id) in HANDLE_BEARING and note.applied:
             add_handle_off(part, i)
+        if int(part.class_id) == CLASS_IDS["hinge_lid"] and note.applied:
+            for face, handle in lid_handles(part, context, UP):
+                add(handle, f"found standing off the {face} of part {i}", f"lid {face}")
     if labelled is not None and len(labelled[0]):
         seen, labels = np.asarray(labelled[0]), np.asarray(labelled[1])
         fit = fit_arch(

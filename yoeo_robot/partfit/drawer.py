@@ -204,6 +204,9 @@ class HandleConfig:
     """... at least this many, connected ..."""
     rim_m: float = 0.01
     """... inside the panel's outline this far in from its rim [m] ..."""
+    rim_y_m: float | None = None
+    """... along the panel's y this far in (negative: out) from its rim; None: ``rim_m``
+    (a handle on a lid's edge stands off a face a lid's thickness tall) ..."""
     max_span_share: float = 0.9
     """... spanning less than this share of its width (an edge proud of the front runs
     across all of it)."""
@@ -232,7 +235,8 @@ def panel_handle(
     half = np.asarray(drawer.extents, dtype=float) / 2.0
     local = to_local(np.asarray(context, dtype=float), R, t)
     lo, hi = config.standoff_m
-    inside = np.all(np.abs(local[:, :2]) <= np.maximum(half[:2] - config.rim_m, 0.0), axis=1)
+    rim = np.array([config.rim_m, config.rim_m if config.rim_y_m is None else config.rim_y_m])
+    inside = np.all(np.abs(local[:, :2]) <= np.maximum(half[:2] - rim, 0.0), axis=1)
     blobs = standing_blobs(
         local,
         local[:, 2] - half[2],

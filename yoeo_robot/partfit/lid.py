@@ -6,16 +6,21 @@ turned in its plane onto the smallest rectangle around the lid's top, its free e
 toward the front; a round lid's outline shows no axes, and its free edge is put straight
 toward the front. The top is taken from the object's points in the plane of the lid's top
 face connected to its own (nothing else of a closed box lies there), so a lid the network
-segmented only in part still gets its full outline. Base frame, metres.
+segmented only in part still gets its full outline. A handle standing off the free edge at
+the lid's own height lies in that plane too: the outline narrows where the lid's edge ends,
+and what reaches on beyond it is cut off the lid (:func:`front_tab`); the handles on a
+snapped lid are then looked for standing off its free edge and its top (:func:`lid_handles`).
+Base frame, metres.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from yoeo_robot.partfit.drawer import HandleConfig, panel_handle
 from yoeo_robot.partfit.geometry import to_local, turn_about_z
 from yoeo_robot.partfit.panels import (
     SnapConfig,
@@ -28,7 +33,77 @@ from yoeo_robot.partfit.protocol import Fit, FitContext
 from yoeo_robot.parts import PartEstimate
 from yoeo_robot.segmentation.cluster import euclidean_clusters, min_area_rectangle
 
-__all__ = ["LidConfig", "LidSnap", "is_round", "lid_patch", "lid_yaw"]
+__all__ = [
+    "EDGE_HANDLE",
+    "LidConfig",
+    "LidSnap",
+    "TabConfig",
+    "front_tab",
+    "is_round",
+    "lid_handles",
+    "lid_patch",
+    "lid_yaw",
+]
+
+
+@dataclass(frozen=True)
+class TabConfig:
+    """:func:`front_tab`: what reaches beyond a lid's free edge in the plane of its top."""
+
+    bin_m: float = 0.005
+    """The outline's width is read in strips this deep along y [m] ..."""
+    full_share: float = 0.5
+    """... and the lid ends at the first strip beyond its middle narrower than this share of
+    its width (a rounded corner narrows it by less until its last millimetre) ..."""
+    edge_share: float = 0.8
+    """... when one of the two strips before it is at least this share of it: the lid ends
+    abruptly there (an oval narrows gradually: its tip is lid, not a tab) ..."""
+    min_depth_m: float = 0.012
+    """... when what lies beyond reaches at least this far ..."""
+    min_points: int = 10
+    """... with at least this many points ..."""
+    max_share: float = 0.3
+    """... and at most this share of the patch's."""
+
+
+def front_tab(local: np.ndarray, config: TabConfig = TabConfig()) -> np.ndarray:
+    """(M,) bool: the points of a lid's top patch ``local`` (box frame, free edge toward +y)
+    beyond the lid's own free edge. Walking from the middle of the patch toward +y, the lid
+    ends at the first strip narrower than ``full_share`` of its width (an empty strip, the
+    gap before a bar on posts, too), and does so abruptly (``edge_share``); all False when
+    it narrows gradually, or what lies beyond is too short, too few points or too large a
+    share of them to be a handle."""
+    local = np.asarray(local, dtype=float)
+    none = np.zeros(len(local), dtype=bool)
+    if len(local) < 2 * config.min_points:
+        return none
+    x, y = local[:, 0], local[:, 1]
+    strip = np.floor((y - y.min()) / config.bin_m).astype(int)
+    count = strip.max() + 1
+    lo = np.full(count, np.inf)
+    hi = np.full(count, -np.inf)
+    np.minimum.at(lo, strip, x)
+    np.maximum.at(hi, strip, x)
+    width = np.where(hi >= lo, hi - lo, 0.0)
+    middle = int(np.floor((np.median(y) - y.min()) / config.bin_m))
+    full = float(np.median(width[: middle + 1]))
+    if full <= 0.0:
+        return none
+    narrow = np.flatnonzero(width[middle:] < config.full_share * full)
+    if len(narrow) == 0:
+        return none
+    edge = middle + int(narrow[0])
+    if float(np.max(width[max(edge - 2, 0) : edge], initial=0.0)) < config.edge_share * full:
+        return none
+    tab = strip >= edge
+    depth = float(y.max() - (y.min() + edge * config.bin_m))
+    enough = config.min_points <= int(tab.sum()) <= config.max_share * len(local)
+    return tab if depth >= config.min_depth_m and enough else none
+
+
+EDGE_HANDLE = HandleConfig(standoff_m=(-0.01, 0.08), min_points=10, rim_y_m=-0.02)
+"""A handle on a lid's free edge, among the points beyond it: searched for as on a drawer's
+front, from the edge on, in an outline grown 2 cm above and below the lid's thickness."""
 
 
 @dataclass(frozen=True)
@@ -51,6 +126,10 @@ class LidConfig:
     """The box turns onto the smallest rectangle around the outline only when the rectangle
     along the estimated axes is this much larger (a near-square lid with rounded corners has
     a smallest rectangle at 45 deg that is only a little smaller)."""
+    tab: TabConfig = field(default_factory=TabConfig)
+    """What reaches beyond the free edge in the top's plane (a handle), cut off the lid."""
+    level_deg: float = 20.0
+    """A lid's top is searched for a handle when it lies within this of level."""
     round_gain: float = 1.15
     """An outline whose bounding rectangle grows by less than this over all angles is round
     (a circle: 1.0; a square: 2.0; a square with corners rounded by 0.42 of its side: 1.14)."""
@@ -134,9 +213,58 @@ class LidSnap:
             if context.front is not None:
                 front = np.asarray(context.front, dtype=float)
                 R = lid_yaw(R, to_local(pts, R, t), front, config)
+                local = to_local(pts, R, t)
+                if not is_round(local[:, :2], config.round_gain):
+                    pts = pts[~front_tab(local, config.tab)]
             return R, half, pts
 
         def place(local, half, extents, R, t):
             return place_panel(local, half, extents, config.snap)
 
         return snap(part, context, config.snap, place=place, turn=turn)
+
+
+def lid_handles(
+    lid: PartEstimate,
+    context: np.ndarray,
+    up: np.ndarray | None = None,
+    config: LidConfig = LidConfig(),
+    edge: HandleConfig = EDGE_HANDLE,
+    top: HandleConfig = HandleConfig(),
+) -> list[tuple[str, PartEstimate]]:
+    """The handles on a snapped lid, from the object's points ``context``, each with the face
+    it stands on: on its free edge (+y), the tab the top's outline reaches beyond the edge
+    (:func:`front_tab`); on its top (+z), what stands off it (as on a drawer's front,
+    :func:`~yoeo_robot.partfit.drawer.panel_handle`), looked for only on a lid lying within
+    ``config.level_deg`` of level (``up`` the world's up; None: any lid): the top of an open
+    lid faces the box's rim or the arm."""
+    R = np.asarray(lid.R, dtype=float)
+    t = np.asarray(lid.t, dtype=float)
+    half = np.asarray(lid.extents, dtype=float) / 2.0
+    context = np.asarray(context, dtype=float)
+    local = to_local(context, R, t)
+    found = []
+    inside = np.all(np.abs(local) <= half + 1e-3, axis=1)
+    patch = None
+    if np.count_nonzero(inside) >= config.min_points:
+        patch = lid_patch(local, local[inside], half[2], half, config)
+    if patch is not None and not is_round(patch[:, :2], config.round_gain):
+        tab = patch[front_tab(patch, config.tab)]
+        if len(tab):
+            # the free edge as a panel: its x the lid's, its outward normal the lid's +y
+            facing = replace(
+                lid,
+                R=np.column_stack([R[:, 0], -R[:, 2], R[:, 1]]),
+                extents=np.array([2.0 * half[0], 2.0 * half[2], 2.0 * half[1]]),
+            )
+            handle = panel_handle(facing, tab @ R.T + t, edge)
+            if handle is not None:
+                found.append(("free edge", handle))
+    level = up is None or float(R[:, 2] @ np.asarray(up, dtype=float)) >= np.cos(
+        np.radians(config.level_deg)
+    )
+    if level:
+        handle = panel_handle(lid, context, top)
+        if handle is not None:
+            found.append(("top", handle))
+    return found

@@ -53,7 +53,8 @@ class Refinement:
     added it (``"arch fit"``: fitted whole to its points, :mod:`yoeo_robot.partfit.arch`;
     ``"drawer front"``: standing off a drawer's front, :func:`~.drawer.panel_handle`;
     ``"front fit"``: a drawer's front fitted to the points labelled drawer,
-    :func:`~.drawer.fit_front`)."""
+    :func:`~.drawer.fit_front`; ``"lid free edge"``, ``"lid top"``: standing off a lid,
+    :func:`~.lid.lid_handles`)."""
 
     shift_m: np.ndarray
     applied: bool

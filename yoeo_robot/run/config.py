@@ -56,6 +56,11 @@ class PerceptionConfig(StrictModel):
         le=0.3,
         description="points within the object's box grown by this margin are shown",
     )
+    dense: bool = Field(
+        default=False,
+        description="every point of the view through the network in each pass, in random "
+        "subsets of network_points (one batch), instead of one random subset per pass",
+    )
     passes: int = Field(
         default=5,
         ge=1,

@@ -201,6 +201,7 @@ def prepare(config: RunConfig, record: RunRecord | None = None) -> RunResources:
                 num_points=p.network_points,
                 precision=p.precision,
                 compile=p.compile,
+                dense=p.dense,
             ),
         )
     limits = SafetyLimits.from_config(driver_config.safety, robot.fk)

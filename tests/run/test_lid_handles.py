@@ -1,0 +1,103 @@
+"""A lid's handle found from the object's points: a tab beyond its free edge, a knob on top."""
+
+import numpy as np
+
+from yoeo_robot.partfit.base import refine_part
+from yoeo_robot.partfit.lid import front_tab, lid_handles
+from yoeo_robot.parts import CLASS_IDS, PartEstimate
+
+# hinge along +y (base) at x = 0.47, free edge toward the arm (-x), top face up at z = 0.21
+R = np.column_stack([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+T = np.array([0.32, 0.0, 0.20])
+EXTENTS = np.array([0.30, 0.30, 0.02])
+FRONT = np.array([-1.0, 0.0, 0.0])
+UP = np.array([0.0, 0.0, 1.0])
+
+
+def _lid(R_=R, t=T, extents=EXTENTS) -> PartEstimate:
+    return PartEstimate(
+        CLASS_IDS["hinge_lid"], 0.6, R_, t, float(np.linalg.norm(extents)), extents, frame="base"
+    ).with_prior_joint()
+
+
+def _to_base(local: np.ndarray, R_=R, t=T) -> np.ndarray:
+    return local @ R_.T + t
+
+
+def _top(rng, n=6000, half=(0.15, 0.15), outline=None) -> np.ndarray:
+    """Points (lid frame) on the top face z = +0.01, inside ``outline`` (x, y) -> bool."""
+    xy = rng.uniform(-1, 1, (4 * n, 2)) * np.asarray(half)
+    if outline is not None:
+        xy = xy[outline(xy)]
+    xy = xy[:n]
+    return np.column_stack([xy, 0.01 + rng.normal(0, 0.001, len(xy))])
+
+
+def _bar(rng, n=150, length=0.08, reach=0.03, z=0.0) -> np.ndarray:
+    """A bar standing ``reach`` beyond the free edge (y = 0.15), at the lid's height."""
+    return np.column_stack(
+        [
+            rng.uniform(-length / 2, length / 2, n),
+            rng.uniform(0.15, 0.15 + reach, n),
+            z + rng.uniform(-0.006, 0.006, n),
+        ]
+    )
+
+
+def test_a_tab_beyond_the_free_edge_is_cut_off_the_outline():
+    rng = np.random.default_rng(1)
+    top, bar = _top(rng), _bar(rng)
+    bar[:, 2] = 0.01
+    patch = np.vstack([top, bar])
+    tab = front_tab(patch)
+    assert tab[len(top) :].mean() > 0.9 and tab[: len(top)].mean() < 0.01
+    assert not front_tab(top).any()  # a plain rectangle has none
+    # an oval narrows gradually toward its tip: that is lid, not a tab
+    oval = _top(rng, outline=lambda xy: (xy[:, 0] / 0.15) ** 2 + (xy[:, 1] / 0.15) ** 2 <= 1)
+    assert not front_tab(oval).any()
+
+
+def test_the_lid_snapped_with_a_tab_keeps_its_own_edge_and_finds_the_handle_on_it():
+    rng = np.random.default_rng(2)
+    top, bar = _top(rng, n=4000), _bar(rng, n=400)
+    context = _to_base(np.vstack([top, bar]))
+    # the network took the bar for lid: its box reaches to the bar's end
+    guess = _lid(t=T + np.array([-0.015, 0.0, 0.0]), extents=np.array([0.30, 0.33, 0.02]))
+    refined, note = refine_part(guess, context, up=UP, front=FRONT, context=context)
+    assert note.applied
+    assert abs(refined.extents[1] - 0.30) < 0.01  # the lid ends where its full width does
+    found = lid_handles(refined, context, UP)
+    assert [face for face, _ in found] == ["free edge"]
+    handle = found[0][1]
+    assert int(handle.class_id) == CLASS_IDS["line_fixed_handle"]
+    centre = _to_base(np.array([0.0, 0.165, 0.0]))
+    assert np.linalg.norm(np.asarray(handle.t) - centre) < 0.01
+    assert np.asarray(handle.R)[:, 2] @ FRONT > 0.99  # it stands off the free edge
+    assert abs(np.asarray(handle.R)[:, 0] @ R[:, 0]) > 0.99  # its bar along the edge
+
+
+def test_a_knob_on_a_level_lid_is_found_and_an_open_lids_top_is_not_searched():
+    rng = np.random.default_rng(3)
+    knob = np.column_stack(
+        [
+            rng.normal(0.0, 0.006, 200),
+            0.08 + rng.normal(0.0, 0.006, 200),
+            rng.uniform(0.02, 0.04, 200),
+        ]
+    )
+    points = np.vstack([_top(rng), knob])
+    found = lid_handles(_lid(), _to_base(points), UP)
+    assert [face for face, _ in found] == ["top"]
+    assert np.linalg.norm(np.asarray(found[0][1].t) - _to_base(np.array([0.0, 0.08, 0.025]))) < 0.01
+    # the same lid opened 40 deg: what stands off its top is not taken for a handle
+    c, s = np.cos(np.radians(40)), np.sin(np.radians(40))
+    tilt = np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+    opened = R @ tilt
+    assert lid_handles(_lid(R_=opened), _to_base(points, R_=opened), UP) == []
+    assert len(lid_handles(_lid(R_=opened), _to_base(points, R_=opened), None)) == 1
+
+
+def test_a_plain_lid_has_no_handle():
+    rng = np.random.default_rng(4)
+    context = _to_base(_top(rng))
+    assert lid_handles(_lid(), context, UP) == []
