@@ -101,3 +101,25 @@ def test_a_plain_lid_has_no_handle():
     rng = np.random.default_rng(4)
     context = _to_base(_top(rng))
     assert lid_handles(_lid(), context, UP) == []
+
+
+def test_a_knob_as_long_as_a_bar_is_turned_after_the_round_ones():
+    from yoeo_robot.partfit.base import demote_long_knobs, footprint_elongation
+
+    rng = np.random.default_rng(5)
+    knob = PartEstimate(
+        CLASS_IDS["hinge_knob"], 0.4, np.eye(3), np.zeros(3), 0.05, np.full(3, 0.03), frame="base"
+    )
+    disc = rng.normal(0.0, 0.01, (60, 3)) * [1.0, 1.0, 0.2]
+    bar = rng.normal(0.0, 0.01, (60, 3)) * [4.0, 1.0, 0.2]
+    assert footprint_elongation(knob, disc) < 1.5 < 3.0 < footprint_elongation(knob, bar)
+    scores = [p.score for p in demote_long_knobs([knob, knob, knob], [disc, bar, None])]
+    assert scores == [0.4, 0.1, 0.4]
+
+
+def test_dense_inference_when_the_target_is_a_mounted_part():
+    from yoeo_robot.run.resources import dense_inference
+
+    assert dense_inference(None, "hinge_knob") and dense_inference(None, "line_fixed_handle")
+    assert not dense_inference(None, "slider_drawer") and not dense_inference(None, "hinge_lid")
+    assert dense_inference(True, "slider_drawer") and not dense_inference(False, "hinge_knob")

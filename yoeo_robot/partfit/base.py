@@ -32,7 +32,9 @@ __all__ = [
     "ARCH_LABELS",
     "BaseStageConfig",
     "demote_drawers_on_doors",
+    "demote_long_knobs",
     "demote_unsnapped_handles",
+    "footprint_elongation",
     "labelled_points",
     "object_labels",
     "refine_in_base",
@@ -63,6 +65,11 @@ class BaseStageConfig:
     """... on its face: inside the door's box grown by these in its plane and across it [m] ..."""
     on_door_score: float = 0.25
     """... and keeps this share of its score."""
+    knob_elongation: float = 2.5
+    """A knob whose own points, seen along its axis, spread this many times farther one way
+    than across (a bar or a door's edge the network took for a knob; a knob is round) ..."""
+    long_knob_score: float = 0.25
+    """... keeps this share of its score, so that a round knob is turned first."""
 
 
 def refine_part(
@@ -119,6 +126,7 @@ def refine_in_base(
         notes.append(note)
     refined = demote_unsnapped_handles(refined, notes, config)
     refined = demote_drawers_on_doors(refined, notes, points, config)
+    refined = demote_long_knobs(refined, points, config)
     added: list[PartEstimate] = []
     added_notes: list[Refinement] = []
 
@@ -221,6 +229,34 @@ def demote_drawers_on_doors(
                 if np.mean(np.all(np.abs(local) <= half, axis=1)) >= config.door_share:
                     part = replace(part, score=config.on_door_score * float(part.score))
                     break
+        out.append(part)
+    return out
+
+
+def footprint_elongation(part: PartEstimate, points: np.ndarray) -> float:
+    """How many times farther ``points`` (M,3, the part's frame) spread along their longest
+    direction than across it, seen along the part's z (inf when they spread across none)."""
+    flat = (np.asarray(points, dtype=float) - np.asarray(part.t)) @ np.asarray(part.R)[:, :2]
+    spread = np.linalg.svd(flat - flat.mean(axis=0), compute_uv=False)
+    return float(spread[0] / spread[1]) if spread[1] > 0.0 else float("inf")
+
+
+def demote_long_knobs(
+    parts: list[PartEstimate],
+    points: list[np.ndarray | None],
+    config: BaseStageConfig = BaseStageConfig(),
+) -> list[PartEstimate]:
+    """The parts with every knob whose own points (``points``, base frame) are elongated
+    (:func:`footprint_elongation` over ``knob_elongation``) down to ``long_knob_score`` of its
+    score. Chosen on both families' validation splits (network knobs, dense inference):
+    above 2.5 lay 2 of 37 true and 2 of 5 false knobs on ``synth_v1/val``, 1 of 6 true and 5
+    of 6 false ones on ``evalsets_v1/val`` (docs/physics.md)."""
+    knob = CLASS_IDS["hinge_knob"]
+    out = []
+    for part, pts in zip(parts, points, strict=True):
+        if int(part.class_id) == knob and pts is not None and len(pts) >= 3:
+            if footprint_elongation(part, pts) > config.knob_elongation:
+                part = replace(part, score=config.long_knob_score * float(part.score))
         out.append(part)
     return out
 

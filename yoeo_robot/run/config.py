@@ -56,16 +56,24 @@ class PerceptionConfig(StrictModel):
         le=0.3,
         description="points within the object's box grown by this margin are shown",
     )
-    dense: bool = Field(
-        default=False,
+    dense: bool | None = Field(
+        default=None,
         description="every point of the view through the network in each pass, in random "
-        "subsets of network_points (one batch), instead of one random subset per pass",
+        "subsets of network_points (one batch), instead of one random subset per pass; "
+        "None: dense when the task's target is a mounted part (a knob, a fixed handle, a "
+        "button), whose few dozen points one subset would thin to a handful",
     )
     passes: int = Field(
         default=5,
         ge=1,
         le=16,
         description="network passes on different random subsets of the view, parts merged",
+    )
+    dense_passes: int = Field(
+        default=1,
+        ge=1,
+        le=16,
+        description="network passes when dense (each sees every point)",
     )
     merge: Literal["best", "consensus"] = Field(
         default="consensus",

@@ -29,7 +29,7 @@ if TYPE_CHECKING:
     from yoeo_robot.planning.task import TaskSpec
     from yoeo_robot.sim.world import SimWorld
 
-__all__ = ["CALIBRATION_FILE", "RunResources", "driver_config_for", "prepare"]
+__all__ = ["CALIBRATION_FILE", "RunResources", "dense_inference", "driver_config_for", "prepare"]
 
 CALIBRATION_FILE = "camera_to_base.yaml"
 
@@ -63,6 +63,17 @@ class RunResources:
     limits: SafetyLimits
     world: SimWorld | None = None
     setup_ms: dict[str, float] = field(default_factory=dict)
+
+
+def dense_inference(dense: bool | None, target_class: str) -> bool:
+    """Whether the run sends every point through the network: ``dense`` when given, else
+    when the task's target is a mounted part (a knob, a fixed handle, a button). Five sparse
+    passes merged by consensus keep drawers apart that dense clustering joins (physics, dev
+    seeds 8100-8129: drawer 24 sparse, 18 dense), but thin a knob's few dozen points to a
+    handful (hinge_knob 14 sparse, 19 dense)."""
+    from yoeo_robot.partfit.registry import FACE_CLASSES
+
+    return bool(dense) if dense is not None else target_class in FACE_CLASSES
 
 
 def _calibration_path(config: RunConfig) -> Path:
@@ -201,7 +212,7 @@ def prepare(config: RunConfig, record: RunRecord | None = None) -> RunResources:
                 num_points=p.network_points,
                 precision=p.precision,
                 compile=p.compile,
-                dense=p.dense,
+                dense=dense_inference(p.dense, task.target_class),
             ),
         )
     limits = SafetyLimits.from_config(driver_config.safety, robot.fk)

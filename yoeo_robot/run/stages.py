@@ -305,7 +305,7 @@ def perceive(
             res.estimator,
             capture.points[view],
             colors,
-            p.passes,
+            p.dense_passes if res.estimator.dense else p.passes,
             class_prior=prior,
             merge=p.merge,
             part_mask=on_object,
