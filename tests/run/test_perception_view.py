@@ -196,6 +196,21 @@ def test_targets_by_score_then_nearest_the_workspace_centre():
     assert order == [2, 0, 1]
 
 
+def test_knobs_low_scores_rank_by_their_ratio_to_the_best():
+    """Knobs score 0.05-0.3: a knob scoring 1.7 times another's comes first wherever it
+    stands; one within a factor 1.5 of the best ties with it, and the nearer goes first."""
+    from yoeo_robot.planning.task import load_task
+    from yoeo_robot.run.targets import target_candidates
+
+    task = load_task("hinge_knob")
+    centre = np.array([0.6, 0.0, 0.4])
+    near, far = [0.6, 0.0, 0.45], [0.6, 0.3, 0.6]
+    parts = [_part(8, far, 0.088, size=0.04), _part(8, near, 0.051, size=0.04)]
+    assert target_candidates(task, parts, 4, centre) == [0, 1]
+    parts = [_part(8, far, 0.088, size=0.04), _part(8, near, 0.07, size=0.04)]
+    assert target_candidates(task, parts, 4, centre) == [1, 0]
+
+
 def test_the_fits_are_offered_the_objects_points_only():
     """The view also holds some of the table around the object: the arch fit gets the
     object's points with their labels, a front fit those labelled drawer."""

@@ -26,24 +26,25 @@ def target_candidates(
     parts: list[PartEstimate],
     limit: int,
     centre: np.ndarray,
-    score_step: float = 0.1,
+    score_ratio: float = 1.5,
     notes: Sequence[Refinement | None] | None = None,
 ) -> list[int]:
-    """Indices of the parts of the task's class to plan on, in order, by what the refinement
-    says of each (``notes``, one :class:`~yoeo_robot.partfit.protocol.Refinement` per part; None:
-    no refinement ran): those fitted whole to their points first (a bucket handle's arch),
-    then those whose box was snapped onto their own points (a box its points contradict is
-    the less trustworthy), then by score (in steps of ``score_step``, so that near-equal
-    scores do not decide), then nearest the workspace ``centre`` (base frame [m]); the last
-    resorts (a drawer's front fitted to the drawer points) after all others. Before all of
-    that, where the task grasps a handle: the parts with a handle on their face come before
-    those without (a handle seen makes the part surer, and its grasp too: a drawer without
-    one is pinched by its front's top edge from above, where a cabinet's top or a plinth's
-    recess often leaves no room), and last of all the drawers whose handle is an upright
-    pull (:func:`is_upright_pull`): a drawer's pull runs level, a door's stands upright by
-    its free edge, and the network often takes a cabinet's door for a drawer (labelling its
-    points drawer). At most ``limit``. Raises :class:`InputError` naming what was found when
-    no part fits."""
+    """Indices of the parts of the task's class to plan on, in order, by what the refinement says
+    of each (``notes``, one :class:`~yoeo_robot.partfit.protocol.Refinement` per part; None: no
+    refinement ran): those fitted whole to their points first (a bucket handle's arch), then
+    those whose box was snapped onto their own points (a box its points contradict is the less
+    trustworthy), then by score (in bands each ``score_ratio`` times below the best candidate's,
+    so that near-equal scores do not decide, whatever the class's scale: knobs score 0.05-0.3,
+    doors up to 0.9), then nearest the workspace ``centre`` (base frame [m]); the last resorts
+    (a drawer's front fitted to the drawer points) after all others. Before all of that, where
+    the task grasps a handle: the parts with a handle on their face come before those without (a
+    handle seen makes the part surer, and its grasp too: a drawer without one is pinched by its
+    front's top edge from above, where a cabinet's top or a plinth's recess often leaves no
+    room), and last of all the drawers whose handle is an upright pull
+    (:func:`is_upright_pull`): a drawer's pull runs level, a door's stands upright by its free
+    edge, and the network often takes a cabinet's door for a drawer (labelling its points
+    drawer). At most ``limit``. Raises :class:`InputError` naming what was found when no part
+    fits."""
     from yoeo_robot.parts import CLASS_IDS
     from yoeo_robot.planning.policy import choose_target, find_handle
 
@@ -55,6 +56,8 @@ def target_candidates(
     # the handle the task would grasp on each (None: none seen, or the task grasps none)
     grasps_handle = task.handle is not None
     handles = {i: find_handle(task, parts, i) if grasps_handle else None for i in candidates}
+    best = max((float(parts[i].score) for i in candidates), default=1.0)
+    best = max(best, 1e-9)
 
     def key(i: int) -> tuple[float, ...]:
         part = parts[i]
@@ -67,7 +70,8 @@ def target_candidates(
             and is_upright_pull(parts[handle])
             else 0.0
         )
-        score_bin = float(np.floor(float(part.score) / score_step + 1e-9))
+        below = np.log(best / max(float(part.score), 1e-9)) / np.log(score_ratio)
+        score_bin = -float(np.floor(below + 1e-9))
         note = None if notes is None else notes[i]
         unsnapped = 0.0 if note is None or note.applied else 1.0
         unfitted = 0.0 if note is not None and note.fitted else 1.0
