@@ -26,7 +26,10 @@ handle:
     approach_from_face: true
     closing: [0.0, 1.0, 0.0]    # front-to-back for a knob on the top ...
     closing_across_bar: true    # ... and across a line handle's bar
-    face_clearance_m: 0.052     # the pre-shaped fingertips reach 4.7 cm beyond the tool point
+    face_clearance_m: 0.040     # the pre-shaped fingertips reach 4.7 cm beyond the tool point:
+                                # they meet the face as the pads close round the handle's root
+                                # (physics, seeds 8100 + 8500: 0.052 m 42, 0.048 m 44, 0.040 m 46
+                                # of 60; fewer hands losing a small knob as the lift starts)
 pre_grasp_m: 0.10
 motion:
   type: arc

@@ -299,3 +299,42 @@ def test_settling_lets_gravity_close_a_lid_left_ajar_and_tells_the_scene():
     # a part resting where it is stays
     again = settle(world, scene, duration_s=0.5)
     assert abs(again[0]) < 0.02
+
+
+def test_settling_runs_on_while_a_part_still_moves_and_stops_at_its_bound():
+    """A part still moving after the first second (a bucket handle slipping off its rim) is
+    waited for, up to a bound; one at rest ends the wait at the next check."""
+    from types import SimpleNamespace
+
+    from yoeo_robot.run.physical import SETTLE_MAX_S, SETTLE_S, settle
+
+    class Decaying:
+        def __init__(self, motion):
+            self.t, self.motion = 0.0, motion
+
+        def hold_arm(self):
+            pass
+
+        def step(self, duration_s):
+            self.t += duration_s
+
+        def object_joints(self):
+            return np.array([self.motion(self.t)])
+
+    def run(motion):
+        obj = SimpleNamespace(joint_states=[0.0])
+        obj.set_joint_state = lambda k, value, clip: obj.joint_states.__setitem__(k, value)
+        scene = SimpleNamespace(placed=SimpleNamespace(obj=obj), states=np.zeros(1))
+        world = Decaying(motion)
+        settle(world, scene)
+        return world.t, scene.states[0]
+
+    def slow_fall(t):
+        return 1.5 * (1.0 - np.exp(-t / 0.6))
+
+    elapsed, state = run(slow_fall)
+    assert SETTLE_S < elapsed < SETTLE_MAX_S and state == pytest.approx(1.5, abs=3e-3)
+    elapsed, _ = run(lambda t: 0.1 * t)  # never at rest: the wait is bounded
+    assert elapsed == pytest.approx(SETTLE_MAX_S)
+    elapsed, _ = run(lambda t: 0.3)  # at rest from the start
+    assert elapsed == pytest.approx(SETTLE_S + 0.25)

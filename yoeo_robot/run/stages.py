@@ -105,6 +105,10 @@ class LocatedParts:
     refinements: list[Refinement]
 
 
+SETTLED_MOVE = 0.01
+"""A scene whose parts moved more than this coming to rest [rad or m] is tested again."""
+
+
 def sim_scene(config: RunConfig, res: RunResources, q_start: np.ndarray) -> SimScene:
     """Make the sim source's scene: only scenes whose target part (with its handles) is in
     the camera's view and can be planned on the true geometry are kept (the object at a
@@ -134,7 +138,22 @@ def sim_scene(config: RunConfig, res: RunResources, q_start: np.ndarray) -> SimS
             return "no handle on the target where the task grasps one (handle.required_in_sim)"
         return None
 
+    physics = config.sim.world == "physics" and config.mode == "mock"
+
     def accept(placed: PlacedObject) -> str | None:
+        reason = usable(placed)
+        if reason is None and physics:
+            from yoeo_robot.run.physical import settle_placed
+
+            # the tests again where the object comes to rest (a drawn bucket handle may
+            # fall flat on its rim): the camera sees it there, the arm meets it there
+            if settle_placed(res, res.world, placed, q_start) > SETTLED_MOVE:
+                reason = usable(placed)
+                if reason is not None:
+                    reason = f"at rest: {reason}"
+        return reason
+
+    def usable(placed: PlacedObject) -> str | None:
         if not in_view(res.world, placed, placed.target_part):
             return "the target part is not wholly in the camera's view"
         boxes = [grown(body_box(placed))] + [
