@@ -306,7 +306,7 @@ def test_settling_runs_on_while_a_part_still_moves_and_stops_at_its_bound():
     waited for, up to a bound; one at rest ends the wait at the next check."""
     from types import SimpleNamespace
 
-    from yoeo_robot.run.physical import SETTLE_MAX_S, SETTLE_S, settle
+    from yoeo_robot.run.settle import SETTLE_MAX_S, SETTLE_S, settle
 
     class Decaying:
         def __init__(self, motion):

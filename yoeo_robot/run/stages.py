@@ -143,7 +143,7 @@ def sim_scene(config: RunConfig, res: RunResources, q_start: np.ndarray) -> SimS
     def accept(placed: PlacedObject) -> str | None:
         reason = usable(placed)
         if reason is None and physics:
-            from yoeo_robot.run.physical import settle_placed
+            from yoeo_robot.run.settle import settle_placed
 
             # the tests again where the object comes to rest (a drawn bucket handle may
             # fall flat on its rim): the camera sees it there, the arm meets it there
