@@ -343,3 +343,42 @@ def test_a_retreat_through_the_moved_part_lifts_the_tool_first(robot, monkeypatc
     np.testing.assert_allclose(rise, [0.0, 0.0, planner_module.LIFT_M], atol=2e-3)
     np.testing.assert_allclose(plan.segments[-1].trajectory.q[0], lift.q[-1], atol=1e-9)
     np.testing.assert_allclose(plan.segments[-1].trajectory.q[-1], robot.home_q, atol=1e-9)
+
+
+def test_a_pull_whose_grasps_cannot_follow_it_is_tried_with_the_hand_turned_about_the_vertical(
+    robot, monkeypatch
+):
+    """When no straight grasp of a drawer can follow the pull (its wrist would cross the base
+    axis), the grasp turned 30 deg about the vertical through its point is tried, each way,
+    where asked for (the run's second pass); a turn task (a knob, a lid) is never yawed: its
+    motion is about the part's axis."""
+    import yoeo_robot.planning.planner as planner_module
+    from yoeo_robot.planning.errors import PathNotFollowable
+
+    real_follow = planner_module._follow_task
+    yawed = []
+
+    def follow(robot_, task, poses, q_pre, config):
+        turned = abs(poses.grasp[:3, 2] @ plain.grasp_pose[:3, 2]) < 0.99
+        yawed.append(turned)
+        if not turned:
+            raise PathNotFollowable("joint_1 would jump 173 deg", index=3)
+        return real_follow(robot_, task, poses, q_pre, config)
+
+    plain = _plan(robot, "drawer", "drawer")
+    monkeypatch.setattr(planner_module, "_follow_task", follow)
+    with pytest.raises(PathNotFollowable):  # without them asked for: refused
+        _plan(robot, "drawer", "drawer")
+    yawed.clear()
+    fallback = planner_module.PlannerConfig(yaw_alternatives_deg=planner_module.YAW_FALLBACK_DEG)
+    plan = _plan(robot, "drawer", "drawer", config=fallback)
+    assert any("about the vertical" in note for note in plan.notes)
+    assert yawed[-1] and not any(yawed[:-1])
+    np.testing.assert_allclose(plan.grasp_pose[:3, 3], plain.grasp_pose[:3, 3], atol=1e-9)
+    turn = np.degrees(np.arccos(np.clip(plan.grasp_pose[:3, 2] @ plain.grasp_pose[:3, 2], -1, 1)))
+    assert turn == pytest.approx(30.0, abs=1e-6)
+    assert abs(plan.grasp_pose[2, 2] - plain.grasp_pose[2, 2]) < 1e-9  # about the vertical
+    yawed.clear()
+    with pytest.raises(PathNotFollowable):
+        _plan(robot, "hinge_lid", "hinge_lid", config=fallback)
+    assert not any(yawed)

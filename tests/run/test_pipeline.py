@@ -311,7 +311,8 @@ def test_target_out_of_reach_is_a_safety_refusal(tmp_path):
     assert attempts and all("unreachable" in a["refused"] for a in attempts)
     events = [json.loads(line) for line in (outcome.run_dir / "events.jsonl").open()]
     (start,) = [e for e in events if e.get("stage") == "plan" and e.get("event") == "start"]
-    assert [a["target_index"] for a in attempts] == start["candidates"]
+    plain = [a["target_index"] for a in attempts if a["grasps"] == "plain"]
+    assert plain == start["candidates"]
 
 
 def test_driver_library_not_found(tmp_path, sim_calibration):

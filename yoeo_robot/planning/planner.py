@@ -89,6 +89,11 @@ class PlannerConfig:
         grasp_candidates: distinct IK answers tried for the pre-grasp (per grasp flip)
             before the plan is refused.
         try_flipped_grasp: also try the grasp turned 180 deg about the approach axis.
+        yaw_alternatives_deg: for a task whose motion is a line (a pull), after every other
+            alternative, the grasp turned about the vertical through its point by these
+            angles, each way [deg]: a pull toward the arm's base whose wrist would cross the
+            base axis passes it beside (the run asks for them, :data:`YAW_FALLBACK_DEG`, once
+            every candidate part has been refused without them).
         back_off_shares: the straight back-off after the release runs the task's
             ``retreat_m``, or, where the arm cannot follow that far (the end of a lid's lift
             is often near the edge of its reach), these shares of it, longest first: the
@@ -102,6 +107,7 @@ class PlannerConfig:
     collision: CollisionConfig = field(default_factory=CollisionConfig)
     grasp_candidates: int = 4
     try_flipped_grasp: bool = True
+    yaw_alternatives_deg: tuple[float, ...] = ()
     back_off_shares: tuple[float, ...] = (1.0, 0.75, 0.5)
 
 
@@ -418,6 +424,10 @@ class _Attempt:
     back_off: np.ndarray
     back_off_m: float
 
+
+YAW_FALLBACK_DEG = (30.0,)
+"""The grasp turns about the vertical the run tries on a pull once the plain grasps of every
+candidate part were refused [deg]."""
 
 LIFT_M = 0.10
 """How far the tool rises straight up after the back-off when the retreat from there would
@@ -760,11 +770,16 @@ def plan_task(
     if object_box is None:
         notes.append("object box derived from the detected parts")
     flips = [False, True] if config.try_flipped_grasp else [False]
+    # a pull only: a turn's axis is the part's, which a yawed hand would leave
+    yaw_angles = config.yaw_alternatives_deg if task.motion.type == "line" else ()
+    yaws = [0.0] + [sign * math.radians(a) for a in yaw_angles for sign in (1.0, -1.0)]
     first_error: SafetyRefusal | None = None
     tried = 0
     refused: list[_Attempt] = []  # refused for a collision or the workspace, before timing
-    for flip in flips:
-        poses = resolve_task_poses(task, parts, index, flip=flip, path_config=config.path)
+    for yaw, flip in ((yaw, flip) for yaw in yaws for flip in flips):
+        poses = resolve_task_poses(
+            task, parts, index, flip=flip, yaw_rad=yaw, path_config=config.path
+        )
         # lazily: the further IK answers are searched only if the first one fails
         candidates = iter_ik_candidates(
             robot, poses.pre_grasp, q_start, config.grasp_candidates, config.ik
@@ -803,6 +818,8 @@ def plan_task(
                 continue
             if flip:
                 notes.append("grasp turned 180 deg about the approach axis")
+            if yaw:
+                notes.append(f"grasp turned {math.degrees(yaw):+.0f} deg about the vertical")
             return TaskPlan(
                 task=task.name,
                 robot=robot.name,

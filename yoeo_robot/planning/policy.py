@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from yoeo_robot.errors import InputError
+from yoeo_robot.geometry import rotation_about
 from yoeo_robot.parts import CLASS_IDS, CLASS_NAMES, JointType, PartEstimate
 from yoeo_robot.planning.paths import CartesianPath, PathConfig, arc_path, line_path
 from yoeo_robot.planning.task import GraspSpec, TaskSpec
@@ -205,12 +206,15 @@ def resolve_task_poses(
     target_index: int,
     *,
     flip: bool = False,
+    yaw_rad: float = 0.0,
     path_config: PathConfig = PathConfig(),
 ) -> TaskPoses:
     """All tool poses of the task on ``parts[target_index]`` (parts in the base frame).
 
     ``flip`` turns the hand 180 deg about the approach axis (the same grasp with the fingers
-    swapped), an alternative when the first is out of reach.
+    swapped), an alternative when the first is out of reach; ``yaw_rad`` turns the grasp
+    about the vertical through its point (the fingers still across a level bar, the wrist
+    beside the pull's line).
     """
     target = parts[target_index]
     handle_index = find_handle(task, parts, target_index)
@@ -220,6 +224,9 @@ def resolve_task_poses(
         grasp = grasp_frame(task.grasp, target)
     if flip:
         grasp = grasp @ np.diag([-1.0, -1.0, 1.0, 1.0])
+    if yaw_rad:
+        grasp = grasp.copy()
+        grasp[:3, :3] = rotation_about(np.array([0.0, 0.0, 1.0]), yaw_rad) @ grasp[:3, :3]
     approach = grasp[:3, 2]
     pre_grasp = _translated(grasp, -task.pre_grasp_m * approach)
     joint_type, axis, origin = _joint(target)

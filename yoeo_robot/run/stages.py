@@ -384,32 +384,43 @@ def plan_target(
     q_start: np.ndarray,
     attempts: list[dict[str, Any]],
 ) -> TaskPlan:
-    """The plan on the first of ``candidates`` that can be planned on; each try is appended to
-    ``attempts`` (the caller's: kept in the report whether or not one succeeds)."""
+    """The plan on the first of ``candidates`` that can be planned on, with the plain grasps;
+    for a pull, then with the grasps turned about the vertical (``grasps``: ``plain`` or
+    ``turned`` in each try). Each try is appended to ``attempts`` (the caller's: kept in the
+    report whether or not one succeeds)."""
     from yoeo_robot.planning.collision import WorkspaceBox
-    from yoeo_robot.planning.planner import plan_task
+    from yoeo_robot.planning.planner import YAW_FALLBACK_DEG, PlannerConfig, plan_task
 
     workspace = WorkspaceBox.from_limits(res.limits)
     first_error: SafetyRefusal | None = None
-    for index in candidates:
-        box = None if box_for is None else box_for(index)
-        try:
-            plan = plan_task(
-                res.task,
-                parts_base,
-                res.robot,
-                q_start,
-                table=table,
-                object_box=box,
-                target_index=index,
-                workspace=workspace,
-            )
-        except SafetyRefusal as exc:
-            attempts.append({"target_index": index, "refused": exc.one_line()})
-            first_error = first_error or exc
-            continue
-        attempts.append({"target_index": index, "planned": True})
-        return plan
+    # the plain grasps of every candidate first; then, for a pull, the grasps turned about
+    # the vertical (a pull whose wrist would cross the base axis passes it beside)
+    passes = [("plain", PlannerConfig())]
+    if res.task.motion.type == "line":
+        passes.append(("turned", PlannerConfig(yaw_alternatives_deg=YAW_FALLBACK_DEG)))
+    for grasps, config in passes:
+        for index in candidates:
+            box = None if box_for is None else box_for(index)
+            try:
+                plan = plan_task(
+                    res.task,
+                    parts_base,
+                    res.robot,
+                    q_start,
+                    table=table,
+                    object_box=box,
+                    target_index=index,
+                    workspace=workspace,
+                    config=config,
+                )
+            except SafetyRefusal as exc:
+                attempts.append(
+                    {"target_index": index, "grasps": grasps, "refused": exc.one_line()}
+                )
+                first_error = first_error or exc
+                continue
+            attempts.append({"target_index": index, "grasps": grasps, "planned": True})
+            return plan
     assert first_error is not None
     if len(candidates) > 1:
         first_error.message = (
