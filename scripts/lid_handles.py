@@ -20,17 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
+from yoeo_robot.geometry import rotation_about
 from yoeo_robot.partfit.lid import LidSnap, lid_handles
 from yoeo_robot.partfit.protocol import FitContext
 from yoeo_robot.parts import CLASS_IDS, PartEstimate
 
 MATCH_M = 0.03
 """A find this close to a true handle's box centre is that handle [m]."""
-
-
-def _opening(angle: float) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
 
 
 def _lid_handles_true(view: dict, k: int, R: np.ndarray, t: np.ndarray, e: np.ndarray) -> list:
@@ -64,7 +60,8 @@ def measure(split: Path) -> dict:
             truth = _lid_handles_true(view, k, R, t, e)
             counts["lids"] += 1
             counts["lids_with_handle"] += bool(truth)
-            closed = R @ _opening(float(view["joint_state"][k])).T  # the lid's frame shut
+            # the lid's frame shut: its opening undone about its hinge (+x)
+            closed = R @ rotation_about(np.array([1.0, 0.0, 0.0]), -float(view["joint_state"][k]))
             up, front = closed[:, 2], closed[:, 1]
             lid = PartEstimate(CLASS_IDS["hinge_lid"], 1.0, R, t, float(np.linalg.norm(e)), e)
             fit = snapper(lid, FitContext("base", context, own=own, up=up, front=front))

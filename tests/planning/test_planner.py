@@ -370,7 +370,9 @@ def test_a_pull_whose_grasps_cannot_follow_it_is_tried_with_the_hand_turned_abou
     with pytest.raises(PathNotFollowable):  # without them asked for: refused
         _plan(robot, "drawer", "drawer")
     yawed.clear()
-    fallback = planner_module.PlannerConfig(yaw_alternatives_deg=planner_module.YAW_FALLBACK_DEG)
+    # the plain grasp, then the run's turned ones, in one call
+    yaws = (0.0, *planner_module.YAW_FALLBACK_DEG)
+    fallback = planner_module.PlannerConfig(grasp_yaws_deg=yaws)
     plan = _plan(robot, "drawer", "drawer", config=fallback)
     assert any("about the vertical" in note for note in plan.notes)
     assert yawed[-1] and not any(yawed[:-1])

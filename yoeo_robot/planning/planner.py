@@ -89,11 +89,11 @@ class PlannerConfig:
         grasp_candidates: distinct IK answers tried for the pre-grasp (per grasp flip)
             before the plan is refused.
         try_flipped_grasp: also try the grasp turned 180 deg about the approach axis.
-        yaw_alternatives_deg: for a task whose motion is a line (a pull), after every other
-            alternative, the grasp turned about the vertical through its point by these
-            angles, each way [deg]: a pull toward the arm's base whose wrist would cross the
-            base axis passes it beside (the run asks for them, :data:`YAW_FALLBACK_DEG`, once
-            every candidate part has been refused without them).
+        grasp_yaws_deg: for a task whose motion is a line (a pull), the turns of the grasp
+            about the vertical through its point tried, in order [deg] (a turn task always
+            takes the plain grasp, 0): a pull toward the arm's base whose wrist would cross
+            the base axis passes it beside turned (the run asks for the turned ones,
+            :data:`YAW_FALLBACK_DEG`, once every candidate part has been refused plain).
         back_off_shares: the straight back-off after the release runs the task's
             ``retreat_m``, or, where the arm cannot follow that far (the end of a lid's lift
             is often near the edge of its reach), these shares of it, longest first: the
@@ -107,7 +107,7 @@ class PlannerConfig:
     collision: CollisionConfig = field(default_factory=CollisionConfig)
     grasp_candidates: int = 4
     try_flipped_grasp: bool = True
-    yaw_alternatives_deg: tuple[float, ...] = ()
+    grasp_yaws_deg: tuple[float, ...] = (0.0,)
     back_off_shares: tuple[float, ...] = (1.0, 0.75, 0.5)
 
 
@@ -425,7 +425,7 @@ class _Attempt:
     back_off_m: float
 
 
-YAW_FALLBACK_DEG = (30.0,)
+YAW_FALLBACK_DEG = (30.0, -30.0)
 """The grasp turns about the vertical the run tries on a pull once the plain grasps of every
 candidate part were refused [deg]."""
 
@@ -771,8 +771,8 @@ def plan_task(
         notes.append("object box derived from the detected parts")
     flips = [False, True] if config.try_flipped_grasp else [False]
     # a pull only: a turn's axis is the part's, which a yawed hand would leave
-    yaw_angles = config.yaw_alternatives_deg if task.motion.type == "line" else ()
-    yaws = [0.0] + [sign * math.radians(a) for a in yaw_angles for sign in (1.0, -1.0)]
+    yaw_deg = config.grasp_yaws_deg if task.motion.type == "line" else (0.0,)
+    yaws = [math.radians(a) for a in yaw_deg]
     first_error: SafetyRefusal | None = None
     tried = 0
     refused: list[_Attempt] = []  # refused for a collision or the workspace, before timing

@@ -397,7 +397,7 @@ def plan_target(
     # the vertical (a pull whose wrist would cross the base axis passes it beside)
     passes = [("plain", PlannerConfig())]
     if res.task.motion.type == "line":
-        passes.append(("turned", PlannerConfig(yaw_alternatives_deg=YAW_FALLBACK_DEG)))
+        passes.append(("turned", PlannerConfig(grasp_yaws_deg=YAW_FALLBACK_DEG)))
     for grasps, config in passes:
         for index in candidates:
             box = None if box_for is None else box_for(index)
