@@ -348,6 +348,37 @@ def test_the_postprocessing_splits_a_row_of_knobs_unless_told_not_to():
     assert len(one.parts) == 1
 
 
+@pytest.mark.parametrize("chained", [False, True])
+def test_a_row_of_knobs_no_single_box_fits_is_split_before_alignment(chained):
+    """Three knobs voted into one cluster, each with its own NPCS (the network's, each about
+    its own centre): a box aligns to one of them at most, a third of the cluster, below the
+    inlier ratio asked here, so the cluster would be dropped; it is split into its blobs
+    first (apart, or chained by face points labelled knob between them: then the blobs
+    standing off the face) and each aligned alone."""
+    rng = np.random.default_rng(14)
+    points, which, centres = _knob_row(rng, [-0.06, 0.0, 0.06])
+    knob = int(PartClass.hinge_knob)
+    label = np.where(which > 0, knob, 0)
+    if chained:
+        local = (points - DOOR_T) @ DOOR_R
+        label[(which == 0) & (np.abs(local[:, 1]) < 0.008) & (np.abs(local[:, 0]) < 0.06)] = knob
+    offsets = np.where(label[:, None] == knob, centres[1] - points, 0.0)
+    size = np.array([0.03, 0.03, 0.025])
+    npcs = np.zeros_like(points)
+    for k, centre in enumerate(centres, start=1):
+        npcs[which == k] = ((points[which == k] - centre) @ DOOR_R) / np.linalg.norm(size)
+    score = np.ones(len(points))
+    config = PostprocessConfig(min_inlier_ratio=0.4)
+    parts = run_postprocess(points, label, score, offsets, npcs, config).parts
+    assert len(parts) == 3
+    found = sorted(float((p.t - DOOR_T) @ DOOR_R[:, 0]) for p in parts)
+    np.testing.assert_allclose(found, [-0.06, 0.0, 0.06], atol=0.004)
+    unsplit = run_postprocess(
+        points, label, score, offsets, npcs, config.model_copy(update={"split_classes": []})
+    )
+    assert unsplit.parts == [] and unsplit.dropped == 1
+
+
 def test_a_line_handle_takes_in_the_ends_of_its_bar_the_network_missed():
     """The network labelled the middle 8 cm of a 16 cm bar: the bar's points standing off
     the door along it are its own too, up to a gap of 1 cm; a knob 3 cm beyond its end is

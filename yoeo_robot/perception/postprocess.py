@@ -25,6 +25,7 @@ from pydantic import Field, field_validator
 from yoeo_robot.config import StrictModel
 from yoeo_robot.errors import InputError
 from yoeo_robot.geometry import box_half_extents
+from yoeo_robot.partfit.mounted import split_on_face
 from yoeo_robot.partfit.protocol import FitContext
 from yoeo_robot.partfit.registry import (
     DRAWER_DEPTH_RATIO,
@@ -39,6 +40,7 @@ from yoeo_robot.partfit.registry import (
 from yoeo_robot.parts import CLASS_IDS, CLASS_NAMES, PartEstimate
 from yoeo_robot.perception.align import ransac_umeyama
 from yoeo_robot.perception.cluster import Cluster, ClusterParams, cluster_by_class
+from yoeo_robot.segmentation.cluster import euclidean_clusters
 
 __all__ = [
     "DEFAULT_CLASS_PARAMS",
@@ -268,6 +270,45 @@ def _check_inputs(
         raise InputError(f"unknown class id(s) {unknown} (valid 0-9)", key="sem_label")
 
 
+def split_before_alignment(
+    points: np.ndarray,
+    sem_label: np.ndarray,
+    class_id: int,
+    index: np.ndarray,
+    seed: int,
+    *,
+    min_points: int = 5,
+    link_m: float = 0.02,
+) -> list[np.ndarray]:
+    """The point indices of each blob standing off the face a cluster's points stand on
+    (:func:`~yoeo_robot.partfit.mounted.split_on_face` on the cluster's box), or ``[]``.
+
+    For a cluster whose NPCS no single box fits: a row of knobs clustered as one (their votes
+    chain along the row) aligns to none of them, so it is split first and each blob aligned
+    on its own. The blobs are the cluster's own points chained within ``link_m`` when they
+    fall apart so; else those standing off the face (the face of a row that spans an oven's
+    front is often the door below it, not the panel the knobs stand on)."""
+    index = np.asarray(index)
+    own = points[index]
+    chained = euclidean_clusters(own, radius_m=link_m, voxel_m=0.0, min_points=min_points)
+    if chained.max(initial=-1) >= 1:
+        return [index[chained == k] for k in range(int(chained.max()) + 1)]
+    lo, hi = own.min(axis=0), own.max(axis=0)
+    box = PartEstimate(
+        class_id=int(class_id),
+        score=0.0,
+        R=np.eye(3),
+        t=(lo + hi) / 2.0,
+        scale=float(np.linalg.norm(hi - lo)),
+        extents=hi - lo,
+        point_index=np.asarray(index),
+    )
+    pieces = split_on_face(box, points, sem_label, np.random.default_rng([seed, 7]))
+    if len(pieces) < 2:
+        return []
+    return [np.asarray(p.point_index) for p in pieces]
+
+
 def run_postprocess(
     points: np.ndarray,
     sem_label: np.ndarray,
@@ -316,9 +357,11 @@ def run_postprocess(
 
     parts: list[PartEstimate] = []
     dropped = 0
-    for number, cluster in enumerate(clusters):
-        params = config.class_params(cluster.class_id)
-        idx = cluster.index
+    # (seed number, class id, point indices, whether a failed alignment may split it)
+    queue = [(number, c.class_id, c.index, True) for number, c in enumerate(clusters)]
+    while queue:
+        number, class_id, idx, may_split = queue.pop(0)
+        params = config.class_params(class_id)
         fit = ransac_umeyama(
             npcs[idx],
             points[idx],
@@ -330,15 +373,31 @@ def run_postprocess(
             seed=config.seed + number,
         )
         if fit.num_inliers < 3 or fit.inlier_ratio < config.min_inlier_ratio or fit.scale <= 0:
-            dropped += 1
+            pieces = (
+                split_before_alignment(
+                    points,
+                    sem_label,
+                    class_id,
+                    idx,
+                    config.seed + number,
+                    min_points=params.min_points,
+                )
+                if may_split and CLASS_NAMES[int(class_id)] in config.split_classes
+                else []
+            )
+            if len(pieces) < 2:
+                dropped += 1
+                continue
+            # a row of knobs clustered as one: no single box fits their NPCS, each blob's does
+            queue += [(number, class_id, piece, False) for piece in pieces]
             continue
         in_box = (points[idx][fit.inlier_mask] - fit.t) @ fit.R
-        name = CLASS_NAMES[int(cluster.class_id)]
+        name = CLASS_NAMES[int(class_id)]
         faced = name in config.panel_classes and name in config.face_side_classes
         one_sided = config.face_side_fraction if faced else None
         half = box_half_extents(in_box, config.extent_quantile, one_sided)
         part = PartEstimate(
-            class_id=cluster.class_id,
+            class_id=class_id,
             score=float(np.mean(sem_score[idx]) * fit.inlier_ratio),
             R=fit.R,
             t=fit.t,
