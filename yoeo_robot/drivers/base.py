@@ -347,6 +347,9 @@ class ArmDriver(ABC):
     backend_name: ClassVar[str] = "base"
     has_fingers: ClassVar[bool] = True
     reports_torque: ClassVar[bool] = False  # JointState.torque is filled in
+    # a force close that stops short of closed is a part in the hand (GripperState.contact),
+    # so one that closes fully closed on nothing
+    senses_grasp: ClassVar[bool] = True
 
     def __init__(
         self,

@@ -47,6 +47,7 @@ class MockArm(ArmDriver):
     """Simulated arm; see the module docstring. ``received`` keeps every command it got."""
 
     backend_name = "mock"
+    senses_grasp = False  # its fingers meet nothing: every force close closes fully
 
     def __init__(
         self,

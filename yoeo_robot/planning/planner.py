@@ -75,6 +75,7 @@ __all__ = [
     "Segment",
     "TaskPlan",
     "plan_task",
+    "withdrawal",
 ]
 
 PLAN_FORMAT_VERSION = 1
@@ -626,6 +627,45 @@ def _time_and_check(
             )
             timed_move(name, description, joint_line(lift[-1], q_start), extra)
     return segments, ratios, reports
+
+
+WITHDRAWAL_NAMES = {"reach": "withdraw", "approach": "return"}
+"""The moves of a withdrawal (:func:`withdrawal`), by the plan move each one reverses."""
+
+
+def _reversed(trajectory: JointTrajectory) -> JointTrajectory:
+    """``trajectory`` run backwards (same times; velocities negated)."""
+    return replace(
+        trajectory,
+        q=trajectory.q[::-1].copy(),
+        qd=-trajectory.qd[::-1],
+        qdd=trajectory.qdd[::-1].copy(),
+        phase=None if trajectory.phase is None else trajectory.phase[::-1].copy(),
+    )
+
+
+def withdrawal(plan: TaskPlan) -> tuple[Segment, ...]:
+    """The way back from a plan's grasp to its start, for a grasp that closed on nothing:
+    the fingers open to the plan's pre-shape, then the plan's reach and approach run
+    backwards (``withdraw``, ``return``): the path the arm came along, every pose of it
+    checked with the plan, so the way out needs no new check."""
+    opening = next((s for s in plan.segments if s.kind == "gripper" and s.command == "open"), None)
+    closure = None if opening is None else opening.closure
+    out = [Segment("gripper", "let_go", "open the fingers again", command="open", closure=closure)]
+    for name in ("reach", "approach"):
+        move = next((s for s in plan.segments if s.name == name and s.kind == "move"), None)
+        if move is None or move.trajectory is None:
+            continue
+        out.append(
+            Segment(
+                "move",
+                WITHDRAWAL_NAMES[name],
+                f"the {name} backwards",
+                _reversed(move.trajectory),
+                phase="retreat",
+            )
+        )
+    return tuple(out)
 
 
 def moved_part_boxes(

@@ -145,6 +145,13 @@ class ExecutionConfig(StrictModel):
     """How the plan's gripper steps are executed."""
 
     close_mode: Literal["force", "position"] = "force"
+    next_after_empty_grasp: bool = Field(
+        default=True,
+        description="when the fingers close on nothing at the grasp (a force close that runs "
+        "to fully closed, on an arm whose fingers report it: the physics and real arms), "
+        "open them, go back along the reach and the approach, and plan on the next "
+        "candidate part; false: go on with the motion",
+    )
 
 
 class RunConfig(StrictModel):

@@ -28,6 +28,7 @@ from yoeo_robot.simcheck import ExecutedSegment
 from yoeo_robot.trajectory import fade_offset, shift_offset
 
 __all__ = [
+    "EmptyGrasp",
     "SegmentRun",
     "check_plan_safety",
     "execute_plan",
@@ -42,7 +43,8 @@ class SegmentRun:
     """One executed (or partly executed) segment.
 
     Attributes:
-        index: segment index in the plan.
+        index: the segment's place among every segment the run executed (a run that let go
+            of an empty grasp goes on with the next plan's segments).
         name, kind: the plan segment's name and kind.
         log: the driver's :class:`~yoeo_robot.drivers.base.ExecutionLog` (moves).
         gripper: finger state after a gripper step (closure, contact, mode).
@@ -83,6 +85,21 @@ class SegmentRun:
             item["gripper"] = self.gripper
         item.update(self.extra)
         return item
+
+
+class EmptyGrasp(Exception):
+    """The hand closed on nothing where the plan grasps its part: a force close ran to fully
+    closed on an arm whose fingers sense what they hold (``senses_grasp``). Raised by
+    :func:`execute_plan` (with ``check_grasp``) before the held motion starts; the arm is
+    at rest at the grasp, the fingers closed."""
+
+    def __init__(self, gripper: dict[str, Any]) -> None:
+        super().__init__(
+            "the fingers closed on nothing (closure "
+            + ", ".join(f"{c:.2f}" for c in gripper["closure"])
+            + ")"
+        )
+        self.gripper = gripper
 
 
 def status_of_error(exc: BaseException) -> str:
@@ -267,23 +284,35 @@ def execute_plan(
     close_mode: str = "force",
     on_first_command: Callable[[], None] | None = None,
     on_segment: Callable[[str, str], None] | None = None,
+    check_grasp: bool = False,
+    segments: tuple[Any, ...] | None = None,
 ) -> list[SegmentRun]:
-    """Execute every segment of ``plan`` on a connected ``arm``, appending to ``runs``.
+    """Execute every segment of ``plan`` (or ``segments``, moves that follow on from where
+    the arm stands: a :func:`~yoeo_robot.planning.planner.withdrawal`) on a connected
+    ``arm``, appending to ``runs``.
 
     ``on_segment(name, event)`` is called with ``start`` before each segment and ``end``
-    after it (also when it fails).
+    after it (also when it fails). With ``check_grasp`` (on an arm that ``senses_grasp``), a
+    grasp whose force close ran to fully closed before a held motion raises
+    :class:`EmptyGrasp` after its segment is appended: nothing is held, so the motion would
+    move an empty hand.
 
     Raises what the driver raises (:class:`MotionFault` exit 5, ``Interrupted`` exit 130,
     refusals exit 4) after appending the partial segment, with its log when there is one.
     """
     first = True
     left: np.ndarray | None = None  # the planned end of a force-aware move, which may differ
-    for index, seg in enumerate(plan.segments):
+    steps = plan.segments if segments is None else segments
+    if segments is not None:
+        # a follow-on move fades from where the arm stands onto its path
+        left = next((s.trajectory.q[0] for s in steps if s.kind == "move"), None)
+    check_grasp = check_grasp and bool(getattr(arm, "senses_grasp", False))
+    for number, seg in enumerate(steps):
         if first and on_first_command is not None:
             on_first_command()
         first = False
         start = time.perf_counter()
-        run = SegmentRun(index=index, name=seg.name, kind=seg.kind)
+        run = SegmentRun(index=len(runs), name=seg.name, kind=seg.kind)
         if on_segment is not None:
             on_segment(seg.name, "start")
         try:
@@ -316,11 +345,16 @@ def execute_plan(
                 run.gripper = _gripper_dict(arm.open_gripper(closure=closure))
             elif seg.command == "close":
                 run.gripper = _gripper_dict(arm.close_gripper(mode=close_mode))
+                held = number + 1 < len(steps) and steps[number + 1].compliant
+                if check_grasp and held and close_mode == "force" and not run.gripper["contact"]:
+                    run.status = "empty"
+                    raise EmptyGrasp(run.gripper)
             else:
                 raise ValueError(f"segment {seg.name!r}: unknown gripper command {seg.command!r}")
         except BaseException as exc:
             run.log = getattr(exc, "log", None)
-            run.status = run.log.status if run.log is not None else status_of_error(exc)
+            if not isinstance(exc, EmptyGrasp):
+                run.status = run.log.status if run.log is not None else status_of_error(exc)
             stop_check = getattr(exc, "stop_check", None)
             if stop_check is not None:
                 run.extra["stop_check"] = stop_check

@@ -63,9 +63,11 @@ class PhysicalRun:
 
     def follow(self, part: int | None, target_class: str) -> None:
         """Record a timeline of ``part`` (of the task's ``target_class``) from now on
-        (every control tick)."""
+        (every control tick), instead of the part followed before."""
         from yoeo_robot.sim.physics.timeline import TimelineRecorder
 
+        if self.recorder is not None:  # a new target after an empty grasp: follow that one
+            self.arm.tick_listeners.remove(self.recorder.sample)
         self.aimed = part
         self.target_class = target_class
         self.recorder = TimelineRecorder(self.world, part)

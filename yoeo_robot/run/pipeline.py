@@ -302,6 +302,8 @@ def _perceive_and_plan(
         plan = stages.plan_target(
             res, parts.base, candidates, segmentation.table, box_for, q_start, attempts
         )
+        # what planning on another candidate needs, after a grasp that closed on nothing
+        state["replan"] = (parts.base, candidates, segmentation.table, box_for)
         state["plan"] = plan
         state["target"] = plan.target_index
         # written here, not on the writer thread: its CSV is Python that holds the GIL (no
@@ -374,23 +376,37 @@ def _execute_and_check(
 
     capture = state["capture"]
     physical = state.get("physical")
-    if physical is not None:
-        from yoeo_robot.run.physical import aimed_part
 
-        target = res.task.target_class
-        physical.follow(aimed_part(target, capture.truth.placed, plan, res.robot.fk), target)
+    def follow(plan: TaskPlan) -> None:
+        if physical is not None:
+            from yoeo_robot.run.physical import aimed_part
+
+            target = res.task.target_class
+            physical.follow(aimed_part(target, capture.truth.placed, plan, res.robot.fk), target)
+
+    follow(plan)
     with timer.stage("execute", segments=len(plan.segments)):
-        from yoeo_robot.run.execute import execute_plan
+        from yoeo_robot.run.execute import EmptyGrasp, execute_plan
 
+        tried = [plan.target_index]
         try:
-            execute_plan(
-                arm,
-                plan,
-                runs,
-                close_mode=config.execution.close_mode,
-                on_first_command=first_command,
-                on_segment=None if physical is None else physical.on_segment,
-            )
+            while True:
+                try:
+                    execute_plan(
+                        arm,
+                        plan,
+                        runs,
+                        close_mode=config.execution.close_mode,
+                        on_first_command=first_command,
+                        on_segment=None if physical is None else physical.on_segment,
+                        check_grasp=config.execution.next_after_empty_grasp,
+                    )
+                    break
+                except EmptyGrasp as empty:
+                    plan = _next_after_empty_grasp(
+                        config, res, record, report, state, arm, plan, runs, tried, empty, confirm
+                    )
+                    follow(plan)
         except BaseException as exc:
             if physical is not None:
                 # what the world says of a stopped run is kept (over-torque, a stall ...)
@@ -422,6 +438,62 @@ def _execute_and_check(
             report["sim_check"] = check.to_dict()
             if check.success is False:
                 raise RuntimeFailure(f"simulated check failed: {check.message}")
+
+
+def _next_after_empty_grasp(
+    config: RunConfig,
+    res: RunResources,
+    record: RunRecord,
+    report: dict[str, Any],
+    state: dict[str, Any],
+    arm: ArmDriver,
+    plan: TaskPlan,
+    runs: list,
+    tried: list[int],
+    empty: BaseException,
+    confirm: Callable[[str], bool] | None,
+) -> TaskPlan:
+    """After a grasp that closed on nothing: open the fingers, go back along the reach and
+    the approach (:func:`~yoeo_robot.planning.planner.withdrawal`), and plan on the next
+    candidate not tried yet, from where the arm stands; the plan to execute next. Each empty
+    grasp is kept in ``report["empty_grasps"]``. Raises :class:`RuntimeFailure` (exit 1) when
+    no candidate is left or none can be planned on (the arm back at the start)."""
+    from yoeo_robot.planning.planner import withdrawal
+    from yoeo_robot.run.execute import execute_plan
+
+    physical = state.get("physical")
+    on_segment = None if physical is None else physical.on_segment
+    entry: dict[str, Any] = {"target_index": plan.target_index, "message": str(empty)}
+    report.setdefault("empty_grasps", []).append(entry)
+    record.event("execute", "empty_grasp", target=plan.target_index)
+    execute_plan(arm, plan, runs, segments=withdrawal(plan), on_segment=on_segment)
+    parts, candidates, table, box_for = state["replan"]
+    left = [i for i in candidates if i not in tried]
+    if not left:
+        raise RuntimeFailure(
+            f"the grasp on part {plan.target_index} closed on nothing ({empty}), and no other "
+            f"{res.task.target_class} is left to try; the arm went back to its start"
+        )
+    q_now = np.asarray(arm.joint_positions(), dtype=float)
+    attempts: list[dict[str, Any]] = []
+    try:
+        plan = stages.plan_target(res, parts, left, table, box_for, q_now, attempts)
+    except SafetyRefusal as exc:
+        raise RuntimeFailure(
+            f"the grasp on part {tried[-1]} closed on nothing ({empty}), and no other "
+            f"candidate could be planned on: {exc.one_line()}; the arm went back to its start"
+        ) from None
+    tried.append(plan.target_index)
+    entry["then"] = plan.target_index
+    stages.check_safety(plan, res.limits, q_now)
+    state["plan"] = plan
+    state["target"] = plan.target_index
+    record_plan(record, plan)
+    report["target"] = target_summary(parts[plan.target_index], plan.target_index, plan, attempts)
+    report["plan"] = plan_summary(plan)
+    if config.mode == "real":
+        _confirm(config, res, plan, report, confirm)
+    return plan
 
 
 def is_physical(config: RunConfig, res: RunResources) -> bool:

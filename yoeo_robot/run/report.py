@@ -262,9 +262,13 @@ def record_execution(record: RunRecord, runs: list[SegmentRun], plan: TaskPlan) 
     record.attempt(
         lambda: record.write_json("execution.json", [r.summary() for r in runs], key="execution")
     )
+    # the plan's segments are the last ones run (after any empty grasp and its withdrawal)
+    last = runs[len(runs) - len(plan.segments) :] if len(runs) >= len(plan.segments) else []
     return {
         "segments": [r.summary() for r in runs],
-        "completed": len(runs) == len(plan.segments) and all(r.status == "completed" for r in runs),
+        "completed": bool(last)
+        and [r.name for r in last] == [s.name for s in plan.segments]
+        and all(r.status == "completed" for r in last),
     }
 
 

@@ -1,0 +1,105 @@
+"""A grasp that closes on nothing: execute_plan stops before the held motion, and the
+withdrawal runs the plan's reach and approach back to its start."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from yoeo_robot.drivers.config import ControlConfig
+from yoeo_robot.planning.planner import Segment, withdrawal
+from yoeo_robot.run.execute import EmptyGrasp, execute_plan
+from yoeo_robot.trajectory import JointTrajectory
+
+
+def _line(q0, q1, n=51):
+    t = np.linspace(0.0, 1.0, n)
+    q = np.asarray(q0) + np.outer(t, np.asarray(q1) - np.asarray(q0))
+    qd = np.tile(np.asarray(q1) - np.asarray(q0), (n, 1))
+    return JointTrajectory(t=t, q=q, qd=qd, qdd=np.zeros_like(q))
+
+
+class _Arm:
+    """Follows every move exactly; its fingers close fully unless ``holds``."""
+
+    def __init__(self, holds: bool, senses: bool = True):
+        self.config = SimpleNamespace(control=ControlConfig())
+        self.q = np.zeros(6)
+        self.holds = holds
+        self.senses_grasp = senses
+        self.given = []
+
+    def joint_positions(self):
+        return self.q.copy()
+
+    def execute(self, trajectory, *, compliance=None, guard=None):
+        np.testing.assert_allclose(trajectory.q[0], self.q, atol=1e-9)  # no jump
+        self.given.append(trajectory)
+        self.q = trajectory.q[-1].copy()
+        return SimpleNamespace(status="completed", compliance=None, guard=None)
+
+    def close_gripper(self, mode="force"):
+        closure = [0.8, 0.85, 0.8] if self.holds else [1.0, 1.0, 0.9995]
+        return SimpleNamespace(closure=closure, contact=self.holds, mode=mode)
+
+    def open_gripper(self, closure=0.0):
+        return SimpleNamespace(closure=[closure] * 3, contact=False, mode="position")
+
+
+A, B, C, D = (np.full(6, v) for v in (0.0, 0.1, 0.2, 0.3))
+
+
+def _plan():
+    return SimpleNamespace(
+        segments=(
+            Segment("gripper", "prepare", "", command="open", closure=0.7),
+            Segment("move", "approach", "", _line(A, B), phase="approach"),
+            Segment("move", "reach", "", _line(B, C), phase="contact", guarded=True),
+            Segment("gripper", "grasp", "", command="close"),
+            Segment("move", "motion", "", _line(C, D), phase="contact", compliant=True),
+            Segment("gripper", "release", "", command="open", closure=0.7),
+        )
+    )
+
+
+def test_an_empty_grasp_stops_before_the_held_motion():
+    arm, plan, runs = _Arm(holds=False), _plan(), []
+    with pytest.raises(EmptyGrasp, match="closed on nothing"):
+        execute_plan(arm, plan, runs, check_grasp=True)
+    assert [r.name for r in runs] == ["prepare", "approach", "reach", "grasp"]
+    assert runs[-1].status == "empty" and runs[-1].gripper["contact"] is False
+    assert len(arm.given) == 2  # the motion was never sent
+
+
+@pytest.mark.parametrize(
+    ("holds", "senses", "check"), [(True, True, True), (False, False, True), (False, True, False)]
+)
+def test_a_held_part_a_hand_that_senses_nothing_or_no_check_goes_on(holds, senses, check):
+    arm, plan, runs = _Arm(holds=holds, senses=senses), _plan(), []
+    execute_plan(arm, plan, runs, check_grasp=check)
+    assert [r.status for r in runs] == ["completed"] * 6
+
+
+def test_the_withdrawal_goes_back_along_the_reach_and_the_approach():
+    plan = _plan()
+    back = withdrawal(plan)
+    assert [(s.kind, s.name) for s in back] == [
+        ("gripper", "let_go"),
+        ("move", "withdraw"),
+        ("move", "return"),
+    ]
+    assert back[0].command == "open" and back[0].closure == 0.7  # the plan's pre-shape
+    reach, approach = plan.segments[2].trajectory, plan.segments[1].trajectory
+    np.testing.assert_allclose(back[1].trajectory.q, reach.q[::-1])
+    np.testing.assert_allclose(back[1].trajectory.qd, -reach.qd[::-1])
+    np.testing.assert_allclose(back[2].trajectory.q[-1], approach.q[0])
+    assert not back[1].compliant and not back[1].guarded
+    # run on from the empty grasp, with later indices: the arm ends where the plan started
+    arm, runs = _Arm(holds=False), []
+    with pytest.raises(EmptyGrasp):
+        execute_plan(arm, plan, runs, check_grasp=True)
+    execute_plan(arm, plan, runs, segments=back)
+    assert [r.index for r in runs] == list(range(7))
+    np.testing.assert_allclose(arm.q, A)
