@@ -22,6 +22,8 @@ gripper:
   at_grasp: close
   release: true
   preshape: 0.7                 # fingers part-closed: the open hand (21 cm) struck the face
+  hold_fingers: 2               # a twist needs fingers opposed: one finger on the face is none
+  recentre_m: 0.006             # finger 2 or 3 past the knob: grasp again 6 mm toward it
 retreat_m: 0.10
 speeds:
   contact_tool_speed_mps: 0.05

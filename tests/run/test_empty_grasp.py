@@ -10,7 +10,13 @@ import pytest
 
 from yoeo_robot.drivers.config import ControlConfig
 from yoeo_robot.planning.planner import Segment, withdrawal
-from yoeo_robot.run.execute import EmptyGrasp, execute_plan
+from yoeo_robot.run.execute import (
+    EmptyGrasp,
+    GraspCheck,
+    OffCentreGrasp,
+    execute_plan,
+    grasp_verdict,
+)
 from yoeo_robot.trajectory import JointTrajectory
 
 
@@ -67,7 +73,7 @@ def _plan():
 def test_an_empty_grasp_stops_before_the_held_motion():
     arm, plan, runs = _Arm(holds=False), _plan(), []
     with pytest.raises(EmptyGrasp, match="closed on nothing"):
-        execute_plan(arm, plan, runs, check_grasp=True)
+        execute_plan(arm, plan, runs, grasp_check=GraspCheck())
     assert [r.name for r in runs] == ["prepare", "approach", "reach", "grasp"]
     assert runs[-1].status == "empty" and runs[-1].gripper["contact"] is False
     assert len(arm.given) == 2  # the motion was never sent
@@ -78,7 +84,7 @@ def test_an_empty_grasp_stops_before_the_held_motion():
 )
 def test_a_held_part_a_hand_that_senses_nothing_or_no_check_goes_on(holds, senses, check):
     arm, plan, runs = _Arm(holds=holds, senses=senses), _plan(), []
-    execute_plan(arm, plan, runs, check_grasp=check)
+    execute_plan(arm, plan, runs, grasp_check=GraspCheck() if check else None)
     assert [r.status for r in runs] == ["completed"] * 6
 
 
@@ -99,7 +105,48 @@ def test_the_withdrawal_goes_back_along_the_reach_and_the_approach():
     # run on from the empty grasp, with later indices: the arm ends where the plan started
     arm, runs = _Arm(holds=False), []
     with pytest.raises(EmptyGrasp):
-        execute_plan(arm, plan, runs, check_grasp=True)
+        execute_plan(arm, plan, runs, grasp_check=GraspCheck())
     execute_plan(arm, plan, runs, segments=back)
     assert [r.index for r in runs] == list(range(7))
     np.testing.assert_allclose(arm.q, A)
+
+
+def _fingers(*closure):
+    return {"closure": list(closure), "contact": any(c < 0.999 for c in closure), "mode": "force"}
+
+
+@pytest.mark.parametrize(
+    ("closure", "check", "verdict"),
+    [
+        ((1.0, 1.0, 1.0), GraspCheck(), EmptyGrasp),
+        ((0.8, 1.0, 1.0), GraspCheck(), None),  # a cage: a pull draws the part onto it
+        ((0.8, 1.0, 1.0), GraspCheck(hold_fingers=2), EmptyGrasp),  # a twist needs two
+        ((0.8, 1.0, 0.85), GraspCheck(hold_fingers=2), None),
+        ((0.8, 0.9, 0.85), GraspCheck(hold_fingers=3, recentre=True), None),
+        ((0.8, 1.0, 0.85), GraspCheck(hold_fingers=2, recentre=True), OffCentreGrasp),
+        ((0.8, 0.85, 1.0), GraspCheck(hold_fingers=2, recentre=True), OffCentreGrasp),
+        ((1.0, 0.8, 0.85), GraspCheck(hold_fingers=2, recentre=True), None),  # finger 1: no side
+        ((0.8, 1.0), GraspCheck(hold_fingers=3), EmptyGrasp),  # a two-finger hand: both needed
+        ((0.8, 0.9), GraspCheck(hold_fingers=3, recentre=True), None),
+    ],
+)
+def test_the_fingers_say_whether_a_grasp_holds(closure, check, verdict):
+    out = grasp_verdict(_fingers(*closure), check)
+    assert (out is None) if verdict is None else isinstance(out, verdict)
+
+
+def test_the_part_lies_on_the_side_of_the_finger_that_stopped():
+    """Finger 2 (at the tool's -y) closed past the part: it lies toward +y; finger 3: -y."""
+    assert grasp_verdict(_fingers(0.8, 1.0, 0.85), GraspCheck(2, True)).toward_y == 1.0
+    assert grasp_verdict(_fingers(0.8, 0.85, 1.0), GraspCheck(2, True)).toward_y == -1.0
+
+
+def test_an_off_centre_grasp_stops_before_the_motion():
+    class _TwoFingers(_Arm):
+        def close_gripper(self, mode="force"):
+            return SimpleNamespace(closure=[0.8, 1.0, 0.85], contact=True, mode=mode)
+
+    arm, plan, runs = _TwoFingers(holds=True), _plan(), []
+    with pytest.raises(OffCentreGrasp, match="finger 2 closed past the part"):
+        execute_plan(arm, plan, runs, grasp_check=GraspCheck(hold_fingers=2, recentre=True))
+    assert runs[-1].status == "off_centre" and len(arm.given) == 2

@@ -190,6 +190,15 @@ class GripperSpec(StrictModel):
     """Closure (0 open .. 1 closed) an ``open`` goes to, before the approach and at the
     release, instead of fully open: the hand's pre-shape, a span that clears the part and
     stays inside the planner's finger cylinder (``None``: fully open)."""
+    hold_fingers: int = Field(default=1, ge=1, le=3)
+    """On an arm whose fingers report where they stopped: the fingers that must stop on the
+    part (short of fully closed) for the grasp to hold it; fewer, and the hand closed on
+    nothing it can use (1 for a pull or a lift, which the motion draws onto a cage of
+    fingers; 2 for a twist, which needs fingers opposed)."""
+    recentre_m: float = Field(default=0.0, ge=0.0, le=0.02)
+    """Three-finger hand: when one of the two fingers on the palm's far side (2 or 3) closed
+    past the part while the other two stopped on it, the part lies toward the other one: let
+    go, move the grasp this far that way and grasp again, once per part [m] (0: never)."""
 
 
 class SpeedSpec(StrictModel):

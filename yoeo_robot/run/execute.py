@@ -29,9 +29,12 @@ from yoeo_robot.trajectory import fade_offset, shift_offset
 
 __all__ = [
     "EmptyGrasp",
+    "GraspCheck",
+    "OffCentreGrasp",
     "SegmentRun",
     "check_plan_safety",
     "execute_plan",
+    "grasp_verdict",
     "held_motion_frame",
     "rebase_held_motion",
     "status_of_error",
@@ -87,19 +90,66 @@ class SegmentRun:
         return item
 
 
-class EmptyGrasp(Exception):
-    """The hand closed on nothing where the plan grasps its part: a force close ran to fully
-    closed on an arm whose fingers sense what they hold (``senses_grasp``). Raised by
-    :func:`execute_plan` (with ``check_grasp``) before the held motion starts; the arm is
-    at rest at the grasp, the fingers closed."""
+FULLY_CLOSED = 0.999
+"""A finger's closure at or above this ran to fully closed (the driver's force close stops
+there): it met nothing."""
 
-    def __init__(self, gripper: dict[str, Any]) -> None:
-        super().__init__(
-            "the fingers closed on nothing (closure "
-            + ", ".join(f"{c:.2f}" for c in gripper["closure"])
-            + ")"
-        )
+SIDE_FINGERS = {1: 1.0, 2: -1.0}
+"""Three-finger hand (finger 1 on the tool's +x, fingers 2 and 3 on its -x side at y = -22
+and +22 mm: kinova-ros's knuckles): for the finger that closed past the part, the sign
+along the tool's y of the way to the part."""
+
+
+@dataclass(frozen=True)
+class GraspCheck:
+    """What a grasp must hold before the held motion (:func:`execute_plan`).
+
+    Attributes:
+        hold_fingers: the fingers that must stop short of fully closed.
+        recentre: raise :class:`OffCentreGrasp` when the fingers on the part are two of
+            three and the one past it is finger 2 or 3 (see :data:`SIDE_FINGERS`).
+    """
+
+    hold_fingers: int = 1
+    recentre: bool = False
+
+
+class EmptyGrasp(Exception):
+    """The hand closed on nothing it can hold by: fewer fingers stopped on the part than
+    the task needs (:class:`GraspCheck`), on an arm whose fingers sense what they hold
+    (``senses_grasp``). Raised by :func:`execute_plan` before the held motion starts; the
+    arm is at rest at the grasp, the fingers closed."""
+
+    def __init__(self, gripper: dict[str, Any], stopped: int, needed: int) -> None:
+        closure = ", ".join(f"{c:.2f}" for c in gripper["closure"])
+        what = "nothing" if stopped == 0 else f"{stopped} finger(s) on something, of {needed}"
+        super().__init__(f"the fingers closed on {what} (closure {closure})")
         self.gripper = gripper
+
+
+class OffCentreGrasp(Exception):
+    """Two fingers of three stopped on the part and finger 2 or 3 closed past it: the part
+    lies ``toward_y`` (a sign along the tool's y at the grasp) of where the hand took it."""
+
+    def __init__(self, gripper: dict[str, Any], missed: int) -> None:
+        closure = ", ".join(f"{c:.2f}" for c in gripper["closure"])
+        super().__init__(f"finger {missed + 1} closed past the part (closure {closure})")
+        self.gripper = gripper
+        self.toward_y = SIDE_FINGERS[missed]
+
+
+def grasp_verdict(gripper: dict[str, Any], check: GraspCheck) -> Exception | None:
+    """What the fingers after a force close say of a grasp: :class:`EmptyGrasp`,
+    :class:`OffCentreGrasp` or None (it holds as the task needs)."""
+    closure = [float(c) for c in gripper["closure"]]
+    stopped = [c < FULLY_CLOSED for c in closure]
+    needed = min(check.hold_fingers, len(closure))
+    if sum(stopped) < max(needed, 1):
+        return EmptyGrasp(gripper, sum(stopped), needed)
+    missed = [i for i, s in enumerate(stopped) if not s]
+    if check.recentre and len(closure) == 3 and len(missed) == 1 and missed[0] in SIDE_FINGERS:
+        return OffCentreGrasp(gripper, missed[0])
+    return None
 
 
 def status_of_error(exc: BaseException) -> str:
@@ -284,7 +334,7 @@ def execute_plan(
     close_mode: str = "force",
     on_first_command: Callable[[], None] | None = None,
     on_segment: Callable[[str, str], None] | None = None,
-    check_grasp: bool = False,
+    grasp_check: GraspCheck | None = None,
     segments: tuple[Any, ...] | None = None,
 ) -> list[SegmentRun]:
     """Execute every segment of ``plan`` (or ``segments``, moves that follow on from where
@@ -292,10 +342,11 @@ def execute_plan(
     ``arm``, appending to ``runs``.
 
     ``on_segment(name, event)`` is called with ``start`` before each segment and ``end``
-    after it (also when it fails). With ``check_grasp`` (on an arm that ``senses_grasp``), a
-    grasp whose force close ran to fully closed before a held motion raises
-    :class:`EmptyGrasp` after its segment is appended: nothing is held, so the motion would
-    move an empty hand.
+    after it (also when it fails). With ``grasp_check`` (on an arm that ``senses_grasp``), the
+    force close before a held motion is judged by :func:`grasp_verdict`, and an
+    :class:`EmptyGrasp` or :class:`OffCentreGrasp` is raised after its segment is appended
+    (status ``empty`` or ``off_centre``): the motion would move an empty hand, or one that
+    holds the part by two fingers.
 
     Raises what the driver raises (:class:`MotionFault` exit 5, ``Interrupted`` exit 130,
     refusals exit 4) after appending the partial segment, with its log when there is one.
@@ -306,7 +357,8 @@ def execute_plan(
     if segments is not None:
         # a follow-on move fades from where the arm stands onto its path
         left = next((s.trajectory.q[0] for s in steps if s.kind == "move"), None)
-    check_grasp = check_grasp and bool(getattr(arm, "senses_grasp", False))
+    if not getattr(arm, "senses_grasp", False):
+        grasp_check = None
     for number, seg in enumerate(steps):
         if first and on_first_command is not None:
             on_first_command()
@@ -346,14 +398,16 @@ def execute_plan(
             elif seg.command == "close":
                 run.gripper = _gripper_dict(arm.close_gripper(mode=close_mode))
                 held = number + 1 < len(steps) and steps[number + 1].compliant
-                if check_grasp and held and close_mode == "force" and not run.gripper["contact"]:
-                    run.status = "empty"
-                    raise EmptyGrasp(run.gripper)
+                if grasp_check is not None and held and close_mode == "force":
+                    verdict = grasp_verdict(run.gripper, grasp_check)
+                    if verdict is not None:
+                        run.status = "empty" if isinstance(verdict, EmptyGrasp) else "off_centre"
+                        raise verdict
             else:
                 raise ValueError(f"segment {seg.name!r}: unknown gripper command {seg.command!r}")
         except BaseException as exc:
             run.log = getattr(exc, "log", None)
-            if not isinstance(exc, EmptyGrasp):
+            if not isinstance(exc, EmptyGrasp | OffCentreGrasp):
                 run.status = run.log.status if run.log is not None else status_of_error(exc)
             stop_check = getattr(exc, "stop_check", None)
             if stop_check is not None:

@@ -386,11 +386,19 @@ def _execute_and_check(
 
     follow(plan)
     with timer.stage("execute", segments=len(plan.segments)):
-        from yoeo_robot.run.execute import EmptyGrasp, execute_plan
+        from yoeo_robot.run.execute import EmptyGrasp, GraspCheck, OffCentreGrasp, execute_plan
 
         tried = [plan.target_index]
+        recentred: set[int] = set()
+        gripper = res.task.gripper
         try:
             while True:
+                check = None
+                if config.execution.next_after_empty_grasp:
+                    check = GraspCheck(
+                        hold_fingers=gripper.hold_fingers,
+                        recentre=gripper.recentre_m > 0 and plan.target_index not in recentred,
+                    )
                 try:
                     execute_plan(
                         arm,
@@ -399,14 +407,19 @@ def _execute_and_check(
                         close_mode=config.execution.close_mode,
                         on_first_command=first_command,
                         on_segment=None if physical is None else physical.on_segment,
-                        check_grasp=config.execution.next_after_empty_grasp,
+                        grasp_check=check,
                     )
                     break
                 except EmptyGrasp as empty:
                     plan = _next_after_empty_grasp(
                         config, res, record, report, state, arm, plan, runs, tried, empty, confirm
                     )
-                    follow(plan)
+                except OffCentreGrasp as off:
+                    recentred.add(plan.target_index)
+                    plan = _grasp_again(
+                        config, res, record, report, state, arm, plan, runs, off, confirm
+                    )
+                follow(plan)
         except BaseException as exc:
             if physical is not None:
                 # what the world says of a stopped run is kept (over-torque, a stall ...)
@@ -458,15 +471,10 @@ def _next_after_empty_grasp(
     candidate not tried yet, from where the arm stands; the plan to execute next. Each empty
     grasp is kept in ``report["empty_grasps"]``. Raises :class:`RuntimeFailure` (exit 1) when
     no candidate is left or none can be planned on (the arm back at the start)."""
-    from yoeo_robot.planning.planner import withdrawal
-    from yoeo_robot.run.execute import execute_plan
-
-    physical = state.get("physical")
-    on_segment = None if physical is None else physical.on_segment
     entry: dict[str, Any] = {"target_index": plan.target_index, "message": str(empty)}
     report.setdefault("empty_grasps", []).append(entry)
     record.event("execute", "empty_grasp", target=plan.target_index)
-    execute_plan(arm, plan, runs, segments=withdrawal(plan), on_segment=on_segment)
+    _withdraw(state, arm, plan, runs)
     parts, candidates, table, box_for = state["replan"]
     left = [i for i in candidates if i not in tried]
     if not left:
@@ -485,6 +493,32 @@ def _next_after_empty_grasp(
         ) from None
     tried.append(plan.target_index)
     entry["then"] = plan.target_index
+    return _take_plan(config, res, record, report, state, plan, parts, attempts, q_now, confirm)
+
+
+def _withdraw(state: dict[str, Any], arm: ArmDriver, plan: TaskPlan, runs: list) -> None:
+    """Let go and go back along the plan's reach and approach."""
+    from yoeo_robot.planning.planner import withdrawal
+    from yoeo_robot.run.execute import execute_plan
+
+    physical = state.get("physical")
+    on_segment = None if physical is None else physical.on_segment
+    execute_plan(arm, plan, runs, segments=withdrawal(plan), on_segment=on_segment)
+
+
+def _take_plan(
+    config: RunConfig,
+    res: RunResources,
+    record: RunRecord,
+    report: dict[str, Any],
+    state: dict[str, Any],
+    plan: TaskPlan,
+    parts: list[PartEstimate],
+    attempts: list[dict[str, Any]],
+    q_now: np.ndarray,
+    confirm: Callable[[str], bool] | None = None,
+) -> TaskPlan:
+    """A new plan from where the arm stands: checked, recorded, confirmed on a real arm."""
     stages.check_safety(plan, res.limits, q_now)
     state["plan"] = plan
     state["target"] = plan.target_index
@@ -494,6 +528,48 @@ def _next_after_empty_grasp(
     if config.mode == "real":
         _confirm(config, res, plan, report, confirm)
     return plan
+
+
+def _grasp_again(
+    config: RunConfig,
+    res: RunResources,
+    record: RunRecord,
+    report: dict[str, Any],
+    state: dict[str, Any],
+    arm: ArmDriver,
+    plan: TaskPlan,
+    runs: list,
+    off: BaseException,
+    confirm: Callable[[str], bool] | None,
+) -> TaskPlan:
+    """After a grasp that holds its part by two fingers of three: let go, go back, and plan
+    the same part again with its estimate moved ``task.gripper.recentre_m`` toward the side
+    the fingers that stopped on it are (the tool's y at the grasp, ``off.toward_y``); the
+    part as it was estimated when that cannot be planned. Kept in ``report["recentred"]``."""
+    index = plan.target_index
+    shift = res.task.gripper.recentre_m * float(off.toward_y) * plan.grasp_pose[:3, 1]
+    entry = {"target_index": index, "message": str(off), "shift_m": np.round(shift, 4).tolist()}
+    report.setdefault("recentred", []).append(entry)
+    record.event("execute", "recentre", target=index)
+    _withdraw(state, arm, plan, runs)
+    parts, _, table, box_for = state["replan"]
+    q_now = np.asarray(arm.joint_positions(), dtype=float)
+    moved = list(parts)
+    part = parts[index]
+    moved[index] = replace(
+        part,
+        t=np.asarray(part.t) + shift,
+        joint_origin=None if part.joint_origin is None else np.asarray(part.joint_origin) + shift,
+    )
+    attempts: list[dict[str, Any]] = []
+    try:
+        again = stages.plan_target(res, moved, [index], table, box_for, q_now, attempts)
+        chosen = moved
+    except SafetyRefusal:
+        entry["shift_m"] = None  # the moved grasp could not be planned: the one as estimated
+        again = stages.plan_target(res, parts, [index], table, box_for, q_now, attempts)
+        chosen = parts
+    return _take_plan(config, res, record, report, state, again, chosen, attempts, q_now, confirm)
 
 
 def is_physical(config: RunConfig, res: RunResources) -> bool:
