@@ -10,7 +10,9 @@ comes before the first command, not halfway through the task.
 :meth:`ArmDriver.execute` (which checks again and stops the arm on any fault or Ctrl-C),
 gripper steps through ``open_gripper`` / ``close_gripper``. What was executed is appended to
 the caller's list as it happens, so a fault or an interrupt still leaves the log of every
-finished segment (and the partial one, from the exception's ``log``).
+finished segment (and the partial one, from the exception's ``log``). On an arm whose fingers
+report where they stopped, :func:`grasp_verdict` judges the grasp before the held motion
+(:class:`EmptyGrasp`, :class:`OffCentreGrasp`: the run lets go and tries again).
 """
 
 from __future__ import annotations

@@ -393,9 +393,9 @@ def _execute_and_check(
         gripper = res.task.gripper
         try:
             while True:
-                check = None
+                grasp_check = None
                 if config.execution.next_after_empty_grasp:
-                    check = GraspCheck(
+                    grasp_check = GraspCheck(
                         hold_fingers=gripper.hold_fingers,
                         recentre=gripper.recentre_m > 0 and plan.target_index not in recentred,
                     )
@@ -405,9 +405,10 @@ def _execute_and_check(
                         plan,
                         runs,
                         close_mode=config.execution.close_mode,
-                        on_first_command=first_command,
+                        # the first command of the run, not of a plan after an empty grasp
+                        on_first_command=None if runs else first_command,
                         on_segment=None if physical is None else physical.on_segment,
-                        grasp_check=check,
+                        grasp_check=grasp_check,
                     )
                     break
                 except EmptyGrasp as empty:
