@@ -150,3 +150,11 @@ def test_an_off_centre_grasp_stops_before_the_motion():
     with pytest.raises(OffCentreGrasp, match="finger 2 closed past the part"):
         execute_plan(arm, plan, runs, grasp_check=GraspCheck(hold_fingers=2, recentre=True))
     assert runs[-1].status == "off_centre" and len(arm.given) == 2
+
+
+def test_the_second_grasp_moves_half_as_far_back_when_the_first_overshot():
+    from yoeo_robot.run.pipeline import recentre_step
+
+    assert recentre_step(0.006, [1.0]) == pytest.approx(0.006)
+    assert recentre_step(0.006, [1.0, -1.0]) == pytest.approx(-0.003)
+    assert recentre_step(0.006, [-1.0, -1.0]) == pytest.approx(-0.006)

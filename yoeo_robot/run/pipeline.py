@@ -30,6 +30,7 @@ import traceback
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
+from itertools import pairwise
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -389,7 +390,7 @@ def _execute_and_check(
         from yoeo_robot.run.execute import EmptyGrasp, GraspCheck, OffCentreGrasp, execute_plan
 
         tried = [plan.target_index]
-        recentred: set[int] = set()
+        recentred: dict[int, list[float]] = {}  # per part: the sides the hand was moved to
         gripper = res.task.gripper
         try:
             while True:
@@ -397,7 +398,8 @@ def _execute_and_check(
                 if config.execution.next_after_empty_grasp:
                     grasp_check = GraspCheck(
                         hold_fingers=gripper.hold_fingers,
-                        recentre=gripper.recentre_m > 0 and plan.target_index not in recentred,
+                        recentre=gripper.recentre_m > 0
+                        and len(recentred.get(plan.target_index, ())) < MAX_RECENTRES,
                     )
                 try:
                     execute_plan(
@@ -416,9 +418,10 @@ def _execute_and_check(
                         config, res, record, report, state, arm, plan, runs, tried, empty, confirm
                     )
                 except OffCentreGrasp as off:
-                    recentred.add(plan.target_index)
+                    sides = recentred.setdefault(plan.target_index, [])
+                    sides.append(float(off.toward_y))
                     plan = _grasp_again(
-                        config, res, record, report, state, arm, plan, runs, off, confirm
+                        config, res, record, report, state, arm, plan, runs, off, sides, confirm
                     )
                 follow(plan)
         except BaseException as exc:
@@ -531,6 +534,18 @@ def _take_plan(
     return plan
 
 
+MAX_RECENTRES = 2
+"""Second grasps of one part after two-finger grasps (:func:`_grasp_again`)."""
+
+
+def recentre_step(step_m: float, sides: list[float]) -> float:
+    """How far the next grasp moves along the tool's y [m, signed], given the sides the
+    part lay toward at each two-finger grasp of it (the last one now): ``step_m`` toward the
+    last side, halved at every turn of side (a bisection: the first move overshot)."""
+    turns = sum(1 for a, b in pairwise(sides) if a != b)
+    return step_m * 0.5**turns * sides[-1]
+
+
 def _grasp_again(
     config: RunConfig,
     res: RunResources,
@@ -541,19 +556,22 @@ def _grasp_again(
     plan: TaskPlan,
     runs: list,
     off: BaseException,
+    sides: list[float],
     confirm: Callable[[str], bool] | None,
 ) -> TaskPlan:
     """After a grasp that holds its part by two fingers of three: let go, go back, and plan
-    the same part again with its estimate moved ``task.gripper.recentre_m`` toward the side
-    the fingers that stopped on it are (the tool's y at the grasp, ``off.toward_y``); the
-    part as it was estimated when that cannot be planned. Kept in ``report["recentred"]``."""
+    the same part again with its estimate moved toward the side the fingers that stopped on
+    it are (the tool's y at the grasp, ``off.toward_y``; :func:`recentre_step` of
+    ``task.gripper.recentre_m``: half as far back when the last move overshot); the part as
+    it was when that cannot be planned. Kept in ``report["recentred"]``; the moved estimate
+    stays the one later plans use."""
     index = plan.target_index
-    shift = res.task.gripper.recentre_m * float(off.toward_y) * plan.grasp_pose[:3, 1]
+    shift = recentre_step(res.task.gripper.recentre_m, sides) * plan.grasp_pose[:3, 1]
     entry = {"target_index": index, "message": str(off), "shift_m": np.round(shift, 4).tolist()}
     report.setdefault("recentred", []).append(entry)
     record.event("execute", "recentre", target=index)
     _withdraw(state, arm, plan, runs)
-    parts, _, table, box_for = state["replan"]
+    parts, candidates, table, box_for = state["replan"]
     q_now = np.asarray(arm.joint_positions(), dtype=float)
     moved = list(parts)
     part = parts[index]
@@ -566,6 +584,7 @@ def _grasp_again(
     try:
         again = stages.plan_target(res, moved, [index], table, box_for, q_now, attempts)
         chosen = moved
+        state["replan"] = (moved, candidates, table, box_for)
     except SafetyRefusal:
         entry["shift_m"] = None  # the moved grasp could not be planned: the one as estimated
         again = stages.plan_target(res, parts, [index], table, box_for, q_now, attempts)
