@@ -57,6 +57,26 @@ def test_a_tab_beyond_the_free_edge_is_cut_off_the_outline():
     assert not front_tab(oval).any()
 
 
+def test_a_tab_beyond_a_front_rim_seen_narrower_is_cut_off_too():
+    """The last centimetre of the lid seen at 70 % of its width (its front rim at a slant),
+    then a bar 8 cm wide: the bar is a tab; the same narrowing with nothing beyond is not,
+    nor is an oval lid (each of them off by the edge rule alone, all but the first strip
+    of the tab by the drop rule)."""
+    from yoeo_robot.partfit.lid import TabConfig
+
+    rng = np.random.default_rng(3)
+    rim = lambda xy: (xy[:, 1] < 0.14) | (np.abs(xy[:, 0]) < 0.105)  # noqa: E731
+    top, bar = _top(rng, outline=rim), _bar(rng)
+    bar[:, 2] = 0.01
+    patch = np.vstack([top, bar])
+    tab = front_tab(patch)
+    assert tab[len(top) :].mean() > 0.9 and tab[: len(top)].mean() < 0.01
+    assert not front_tab(patch, TabConfig(drop_share=None)).any()  # the edge rule alone
+    assert not front_tab(top).any()
+    oval = _top(rng, outline=lambda xy: (xy[:, 0] / 0.15) ** 2 + (xy[:, 1] / 0.15) ** 2 <= 1)
+    assert not front_tab(oval).any()
+
+
 def test_the_lid_snapped_with_a_tab_keeps_its_own_edge_and_finds_the_handle_on_it():
     rng = np.random.default_rng(2)
     top, bar = _top(rng, n=4000), _bar(rng, n=400)

@@ -58,6 +58,11 @@ class TabConfig:
     edge_share: float = 0.8
     """... when one of the two strips before it is at least this share of it: the lid ends
     abruptly there (an oval narrows gradually: its tip is lid, not a tab) ..."""
+    drop_share: float | None = 0.5
+    """... or when it is narrower than this share of the wider of those two (a lid's front
+    rim seen at a slant narrows the last centimetre first; an oval's strips narrow by less,
+    but for its last few millimetres, which fall under ``min_depth_m``); None: only
+    ``edge_share`` ..."""
     min_depth_m: float = 0.012
     """... when what lies beyond reaches at least this far ..."""
     min_points: int = 10
@@ -93,7 +98,11 @@ def front_tab(local: np.ndarray, config: TabConfig = TabConfig()) -> np.ndarray:
     if len(narrow) == 0:
         return none
     edge = middle + int(narrow[0])
-    if float(np.max(width[max(edge - 2, 0) : edge], initial=0.0)) < config.edge_share * full:
+    before = float(np.max(width[max(edge - 2, 0) : edge], initial=0.0))
+    abrupt = before >= config.edge_share * full or (
+        config.drop_share is not None and width[edge] < config.drop_share * before
+    )
+    if not abrupt:
         return none
     tab = strip >= edge
     depth = float(y.max() - (y.min() + edge * config.bin_m))
