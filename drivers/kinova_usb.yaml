@@ -61,4 +61,4 @@ gripper:
   timeout_s: 4.0
   force_close_speed_per_s: 0.6
   stall_s: 0.2
-  stall_tolerance: 0.002
+  stall_tolerance: 0.005

@@ -49,7 +49,7 @@ gripper:                           # closure: 0 open, 1 closed
   timeout_s: 4.0
   force_close_speed_per_s: 0.6     # "force" mode: close at this rate until the fingers stall
   stall_s: 0.2                     # no progress for this long = contact
-  stall_tolerance: 0.002
+  stall_tolerance: 0.005            # less movement than this in stall_s = stopped (a held part lets two fingers creep the third back)
 
 mock:
   simulated_clock: false           # true: simulated time, faster than real time (tests)

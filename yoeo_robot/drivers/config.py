@@ -166,7 +166,10 @@ class GripperConfig(StrictModel):
     timeout_s: float = Field(4.0, gt=0.0, le=30.0)
     force_close_speed_per_s: float = Field(0.6, gt=0.0, le=2.0)
     stall_s: float = Field(0.2, gt=0.0, le=2.0)
-    stall_tolerance: float = Field(0.002, gt=0.0, le=0.1)
+    # fingers that moved less than this in stall_s have stopped: 0.005 in 0.2 s, 4 % of the
+    # closing speed (two fingers on a held part slowly back-drive the third, 0.0035 per
+    # 0.2 s in the physics world, and a grasp must not wait on that creep to time out)
+    stall_tolerance: float = Field(0.005, gt=0.0, le=0.1)
 
 
 class DriverConfigBase(StrictModel):
