@@ -414,3 +414,32 @@ def test_an_internal_error_still_finishes_the_record_and_a_batch_goes_on(
     assert result["internal_error"] is True and result["exit_code"] == 1
     assert result["stopped_at"] == "segment" and "traceback" in result["files"]
     assert "ValueError: a bug in segmentation" in (run_dir / "traceback.txt").read_text()
+
+
+def test_a_hand_that_closes_on_nothing_backs_out_and_tries_the_next_part(
+    tmp_path, sim_calibration, monkeypatch
+):
+    """A mock arm whose fingers say what they hold, and always close on nothing: every
+    candidate knob of the oven is grasped once, the hand backs out along its way in each
+    time, no held motion is ever sent, and the run fails naming the empty grasp."""
+    from yoeo_robot.drivers.mock import MockArm
+
+    monkeypatch.setattr(MockArm, "senses_grasp", True)
+    config = _oracle(tmp_path, sim_calibration, source="sim:7300", mode="mock", task="hinge_knob")
+    outcome = run_task(config)
+    report = outcome.report
+    assert outcome.status != "ok" and outcome.exit_code == 1
+    assert "closed on nothing" in report["error"]
+    empty = report["empty_grasps"]
+    tried = [e["target_index"] for e in empty]
+    assert len(tried) >= 2 and len(set(tried)) == len(tried)  # each candidate once
+    assert [e.get("then") for e in empty[:-1]] == tried[1:]
+    names = [s["name"] for s in report["execution"]["segments"]]
+    assert "motion" not in names
+    assert names.count("grasp") == len(tried) == names.count("withdraw") == names.count("return")
+    assert [s["index"] for s in report["execution"]["segments"]] == list(range(len(names)))
+    q_end = np.asarray(
+        np.load(sorted((outcome.run_dir / "execution").glob("*_return.npz"))[-1])["q_measured"]
+    )[-1]
+    np.testing.assert_allclose(np.degrees(q_end), report["q_start_deg"], atol=0.5)
+    assert _result(outcome.run_dir)["status"] != "ok"
