@@ -14,6 +14,7 @@ from yoeo_robot.calibration.result import Calibration, write_calibration
 from yoeo_robot.camera import CameraInfo
 from yoeo_robot.geometry import make_T
 from yoeo_robot.sim.world import default_world
+from yoeo_robot.trajectory import JointTrajectory
 
 
 def write_test_calibration(
@@ -78,3 +79,11 @@ def one_json(stdout: str) -> dict:
 def read_result(folder: Path) -> dict:
     """A record's ``result.json``."""
     return json.loads((folder / "result.json").read_text())
+
+
+def line_trajectory(q0, q1, n: int) -> JointTrajectory:
+    """``n`` samples over 1 s on the straight joint line from ``q0`` to ``q1``."""
+    t = np.linspace(0.0, 1.0, n)
+    q = np.asarray(q0) + np.outer(t, np.asarray(q1) - np.asarray(q0))
+    qd = np.tile(np.asarray(q1) - np.asarray(q0), (n, 1))
+    return JointTrajectory(t=t, q=q, qd=qd, qdd=np.zeros_like(q))

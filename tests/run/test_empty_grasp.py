@@ -7,6 +7,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from run_helpers import line_trajectory
 
 from yoeo_robot.drivers.config import ControlConfig
 from yoeo_robot.planning.planner import Segment, withdrawal
@@ -17,14 +18,10 @@ from yoeo_robot.run.execute import (
     execute_plan,
     grasp_verdict,
 )
-from yoeo_robot.trajectory import JointTrajectory
 
 
-def _line(q0, q1, n=51):
-    t = np.linspace(0.0, 1.0, n)
-    q = np.asarray(q0) + np.outer(t, np.asarray(q1) - np.asarray(q0))
-    qd = np.tile(np.asarray(q1) - np.asarray(q0), (n, 1))
-    return JointTrajectory(t=t, q=q, qd=qd, qdd=np.zeros_like(q))
+def _line(q0, q1):
+    return line_trajectory(q0, q1, 51)
 
 
 class _Arm:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from types import SimpleNamespace
 
 import numpy as np
+from run_helpers import line_trajectory
 
 from yoeo_robot.drivers.config import ComplianceConfig, ContactGuardConfig, ControlConfig
 from yoeo_robot.planning.planner import Segment
@@ -12,11 +13,8 @@ from yoeo_robot.run.execute import execute_plan
 from yoeo_robot.trajectory import JointTrajectory
 
 
-def _line(q0, q1, n=101):
-    t = np.linspace(0.0, 1.0, n)
-    q = np.asarray(q0) + np.outer(t, np.asarray(q1) - np.asarray(q0))
-    qd = np.tile(np.asarray(q1) - np.asarray(q0), (n, 1))
-    return JointTrajectory(t=t, q=q, qd=qd, qdd=np.zeros_like(q))
+def _line(q0, q1):
+    return line_trajectory(q0, q1, 101)
 
 
 class _Arm:

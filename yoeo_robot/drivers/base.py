@@ -334,6 +334,11 @@ class _Cursor:
     cycle_start: float = 0.0
 
 
+FULLY_CLOSED = 0.999
+"""A finger closure at or above this is fully closed: a force close ends there, and a finger
+that got there met nothing."""
+
+
 class ArmDriver(ABC):
     """A Kinova Gen2 arm behind one small interface, with the safety layer built in.
 
@@ -1372,7 +1377,7 @@ class ArmDriver(ABC):
                 closure, stalled = self._finger_wait(
                     timeout_s,
                     lambda: self._send_finger_velocity(rate),
-                    lambda c: bool(np.all(c >= 0.999)),
+                    lambda c: bool(np.all(c >= FULLY_CLOSED)),
                 )
             except (_Interrupt, KeyboardInterrupt):
                 raise self._interrupted(None, "during a gripper move") from None

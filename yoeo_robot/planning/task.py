@@ -198,7 +198,8 @@ class GripperSpec(StrictModel):
     recentre_m: float = Field(default=0.0, ge=0.0, le=0.02)
     """Three-finger hand: when one of the two fingers on the palm's far side (2 or 3) closed
     past the part while the other two stopped on it, the part lies toward the other one: let
-    go, move the grasp this far that way and grasp again, once per part [m] (0: never)."""
+    go, move the grasp this far that way and grasp again; at most twice per part, half as far
+    back the second time when the first overshot [m] (0: never)."""
 
 
 class SpeedSpec(StrictModel):

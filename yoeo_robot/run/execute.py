@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from yoeo_robot.drivers.base import FULLY_CLOSED
 from yoeo_robot.geometry import invert, rotation_angle_rad
 from yoeo_robot.planning.planner import TaskPlan
 from yoeo_robot.simcheck import ExecutedSegment
@@ -92,10 +93,6 @@ class SegmentRun:
         return item
 
 
-FULLY_CLOSED = 0.999
-"""A finger's closure at or above this ran to fully closed (the driver's force close stops
-there): it met nothing."""
-
 SIDE_FINGERS = {1: 1.0, 2: -1.0}
 """Three-finger hand (finger 1 on the tool's +x, fingers 2 and 3 on its -x side at y = -22
 and +22 mm: kinova-ros's knuckles): for the finger that closed past the part, the sign
@@ -116,6 +113,10 @@ class GraspCheck:
     recentre: bool = False
 
 
+def _closure_text(gripper: dict[str, Any]) -> str:
+    return ", ".join(f"{c:.2f}" for c in gripper["closure"])
+
+
 class EmptyGrasp(Exception):
     """The hand closed on nothing it can hold by: fewer fingers stopped on the part than
     the task needs (:class:`GraspCheck`), on an arm whose fingers sense what they hold
@@ -123,9 +124,8 @@ class EmptyGrasp(Exception):
     arm is at rest at the grasp, the fingers closed."""
 
     def __init__(self, gripper: dict[str, Any], stopped: int, needed: int) -> None:
-        closure = ", ".join(f"{c:.2f}" for c in gripper["closure"])
         what = "nothing" if stopped == 0 else f"{stopped} finger(s) on something, of {needed}"
-        super().__init__(f"the fingers closed on {what} (closure {closure})")
+        super().__init__(f"the fingers closed on {what} (closure {_closure_text(gripper)})")
         self.gripper = gripper
 
 
@@ -134,8 +134,9 @@ class OffCentreGrasp(Exception):
     lies ``toward_y`` (a sign along the tool's y at the grasp) of where the hand took it."""
 
     def __init__(self, gripper: dict[str, Any], missed: int) -> None:
-        closure = ", ".join(f"{c:.2f}" for c in gripper["closure"])
-        super().__init__(f"finger {missed + 1} closed past the part (closure {closure})")
+        super().__init__(
+            f"finger {missed + 1} closed past the part (closure {_closure_text(gripper)})"
+        )
         self.gripper = gripper
         self.toward_y = SIDE_FINGERS[missed]
 

@@ -37,6 +37,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from yoeo_robot.errors import Interrupted, RuntimeFailure, SafetyRefusal, YoeoError
+from yoeo_robot.geometry import make_T
 from yoeo_robot.run import stages
 from yoeo_robot.run.config import RunConfig
 from yoeo_robot.run.obstacles import collision_box
@@ -492,7 +493,7 @@ def _next_after_empty_grasp(
         plan = stages.plan_target(res, parts, left, table, box_for, q_now, attempts)
     except SafetyRefusal as exc:
         raise RuntimeFailure(
-            f"the grasp on part {tried[-1]} closed on nothing ({empty}), and no other "
+            f"the grasp on part {plan.target_index} closed on nothing ({empty}), and no other "
             f"candidate could be planned on: {exc.one_line()}; the arm went back to its start"
         ) from None
     tried.append(plan.target_index)
@@ -574,12 +575,7 @@ def _grasp_again(
     parts, candidates, table, box_for = state["replan"]
     q_now = np.asarray(arm.joint_positions(), dtype=float)
     moved = list(parts)
-    part = parts[index]
-    moved[index] = replace(
-        part,
-        t=np.asarray(part.t) + shift,
-        joint_origin=None if part.joint_origin is None else np.asarray(part.joint_origin) + shift,
-    )
+    moved[index] = parts[index].transformed(make_T(t=shift), parts[index].frame)
     attempts: list[dict[str, Any]] = []
     try:
         again = stages.plan_target(res, moved, [index], table, box_for, q_now, attempts)

@@ -263,11 +263,10 @@ def record_execution(record: RunRecord, runs: list[SegmentRun], plan: TaskPlan) 
         lambda: record.write_json("execution.json", [r.summary() for r in runs], key="execution")
     )
     # the plan's segments are the last ones run (after any empty grasp and its withdrawal)
-    last = runs[len(runs) - len(plan.segments) :] if len(runs) >= len(plan.segments) else []
+    last = runs[-len(plan.segments) :]
     return {
         "segments": [r.summary() for r in runs],
-        "completed": bool(last)
-        and [r.name for r in last] == [s.name for s in plan.segments]
+        "completed": [r.name for r in last] == [s.name for s in plan.segments]
         and all(r.status == "completed" for r in last),
     }
 
