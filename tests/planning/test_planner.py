@@ -273,7 +273,8 @@ def test_the_pre_shape_and_the_face_clearance_reach_the_plan(robot):
 def test_the_back_off_and_retreat_keep_clear_of_the_moved_part(robot, monkeypatch):
     """After the release the opened drawer stands out of the body box: the planner checks
     the back-off and the retreat against the drawer and its handle where the pull left
-    them, and refuses a plan whose retreat would run into them."""
+    them; where the drawer would reach the start pose itself, the plan ends where the hand
+    stands clear of it, and says so."""
     import yoeo_robot.planning.planner as planner_module
     from yoeo_robot.planning.collision import ObjectBox
     from yoeo_robot.planning.policy import resolve_task_poses
@@ -300,9 +301,18 @@ def test_the_back_off_and_retreat_keep_clear_of_the_moved_part(robot, monkeypatc
         return [("moved slider_drawer box", ObjectBox(T, np.array([0.3, 0.3, 0.3])))]
 
     monkeypatch.setattr(planner_module, "moved_part_boxes", in_the_way)
-    with pytest.raises(SafetyRefusal) as info:
-        _plan(robot, "drawer", "drawer")
-    assert "moved slider_drawer box" in str(info.value)
+    from yoeo_robot.planning.collision import clearance_at
+
+    stays = _plan(robot, "drawer", "drawer")
+    names = [s.name for s in stays.segments]
+    assert "retreat" not in names and names[-1] in ("back_off", "lift")
+    assert any("no way back to the start state" in note for note in stays.notes)
+    (_, box), *_ = in_the_way(None, None, None)
+    after = names.index("release")
+    for seg in stays.segments[after + 1 :]:
+        assert min(clearance_at(robot, q, box)[0] for q in seg.trajectory.q) > 0.0
+    # the start pose is inside the box: going home was refused, not skipped at will
+    assert clearance_at(robot, robot.home_q, box)[0] < 0.0
 
 
 def test_a_retreat_through_the_moved_part_lifts_the_tool_first(robot, monkeypatch):

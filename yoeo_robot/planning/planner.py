@@ -14,7 +14,9 @@
    ``retreat_m`` or as much of it as the arm can follow (``PlannerConfig.back_off_shares``),
 8. ``move`` retreat: joint-space move back to the start state (``retreat``); when that would
    sweep through the part the hand moved, a ``move`` lift (straight up, :data:`LIFT_M`)
-   comes first.
+   comes first; where the way back still meets the moved part (an opened drawer reaching
+   the start pose), the plan ends after the lift or the back-off, clear of it (a note says
+   so).
 
 Every move starts and ends at rest, so gripper commands run between them with the arm still.
 A plan is checked for collisions (table, object box; after the release also the moved part and
@@ -30,7 +32,7 @@ from __future__ import annotations
 import csv
 import json
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -611,22 +613,44 @@ def _time_and_check(
             raise
         except CollisionRefusal as exc:
             # a retreat that would sweep through the part the hand moved: lift the tool
-            # straight up first, then go back
+            # straight up first, then go back; where the way back still meets it (an opened
+            # drawer reaching the start pose), the arm stays where it stands, clear of it
             if name != "retreat" or not str(exc.obstacle).startswith("moved"):
                 raise
-            start = attempt.back_off[-1]
-            up = line_path(robot.fk(start), np.array([0.0, 0.0, 1.0]), LIFT_M, config.path)
-            try:
-                lift = follow_path(robot, up, start, ik_config=config.ik, config=config.path)
-            except PathNotFollowable:
-                raise exc from None
-            clock, n_seg, n_rat, n_rep = mark
-            del segments[n_seg:], ratios[n_rat:], reports[n_rep:]
-            timed_move(
-                "lift", f"straight {LIFT_M:.2f} m up, clear of the moved part", lift, "retreat"
-            )
-            timed_move(name, description, joint_line(lift[-1], q_start), extra)
+            del segments[mark[1] :], ratios[mark[2] :], reports[mark[3] :]
+            clock = mark[0]
+            _lift_then_retreat(robot, attempt.back_off[-1], q_start, config, timed_move)
     return segments, ratios, reports
+
+
+def _lift_then_retreat(
+    robot: RobotModel,
+    start: np.ndarray,
+    q_start: np.ndarray,
+    config: PlannerConfig,
+    timed_move: Callable[[str, str, np.ndarray, str], None],
+) -> None:
+    """After a retreat from ``start`` (the back-off's end) was refused for the moved part:
+    the tool rises :data:`LIFT_M` (when the arm can follow it clear of everything), then
+    goes back to ``q_start``; where that is refused for the moved part too, the plan ends
+    without going back (after the lift, or at the back-off's end): the hand has let go and
+    stands clear, and a start pose inside the opened part's box cannot be reached."""
+    up = line_path(robot.fk(start), np.array([0.0, 0.0, 1.0]), LIFT_M, config.path)
+    try:
+        lift = follow_path(robot, up, start, ik_config=config.ik, config=config.path)
+        timed_move("lift", f"straight {LIFT_M:.2f} m up, clear of the moved part", lift, "retreat")
+    except PathNotFollowable:
+        return
+    except CollisionRefusal as exc:
+        if not str(exc.obstacle).startswith("moved"):
+            raise
+        return
+    try:
+        back = joint_line(lift[-1], q_start)
+        timed_move("retreat", "joint move back to the start state", back, "retreat")
+    except CollisionRefusal as exc:
+        if not str(exc.obstacle).startswith("moved"):
+            raise
 
 
 WITHDRAWAL_NAMES = {"reach": "withdraw", "approach": "return"}
@@ -856,6 +880,11 @@ def plan_task(
                 if timed and attempt is not None and not flip:
                     refused.append(attempt)
                 continue
+            if not any(seg.name == "retreat" for seg in segments):
+                notes.append(
+                    "no way back to the start state clear of the moved part: the arm stays "
+                    "where the " + ("lift" if segments[-1].name == "lift" else "back-off") + " ends"
+                )
             if flip:
                 notes.append("grasp turned 180 deg about the approach axis")
             if yaw:
