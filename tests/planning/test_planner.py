@@ -13,7 +13,7 @@ import pytest
 
 from yoeo_robot.errors import InputError, SafetyRefusal
 from yoeo_robot.planning.examples import example
-from yoeo_robot.planning.planner import TaskPlan, plan_task
+from yoeo_robot.planning.planner import PlannerConfig, TaskPlan, plan_task
 from yoeo_robot.planning.task import load_task
 from yoeo_robot.planning.timing import PHASES
 
@@ -313,6 +313,10 @@ def test_the_back_off_and_retreat_keep_clear_of_the_moved_part(robot, monkeypatc
         assert min(clearance_at(robot, q, box)[0] for q in seg.trajectory.q) > 0.0
     # the start pose is inside the box: going home was refused, not skipped at will
     assert clearance_at(robot, robot.home_q, box)[0] < 0.0
+    # what a sim scene is accepted with: such a plan is refused
+    with pytest.raises(SafetyRefusal) as info:
+        _plan(robot, "drawer", "drawer", config=PlannerConfig(stay_clear=False))
+    assert "moved slider_drawer box" in str(info.value)
 
 
 def test_a_retreat_through_the_moved_part_lifts_the_tool_first(robot, monkeypatch):

@@ -102,6 +102,10 @@ class PlannerConfig:
             is often near the edge of its reach), these shares of it, longest first: the
             hand has let go, and the joint-space retreat after it is checked for collisions
             like every move.
+        stay_clear: where no way back to the start state keeps clear of the part the hand
+            moved, end the plan after the lift or the back-off (True), or refuse it (False:
+            what a sim scene is accepted with, so that a seed's scenes stay those it gave
+            before this fallback).
     """
 
     ik: IKConfig = field(default_factory=IKConfig)
@@ -112,6 +116,7 @@ class PlannerConfig:
     try_flipped_grasp: bool = True
     grasp_yaws_deg: tuple[float, ...] = (0.0,)
     back_off_shares: tuple[float, ...] = (1.0, 0.75, 0.5)
+    stay_clear: bool = True
 
 
 @dataclass(frozen=True)
@@ -619,7 +624,7 @@ def _time_and_check(
                 raise
             del segments[mark[1] :], ratios[mark[2] :], reports[mark[3] :]
             clock = mark[0]
-            _lift_then_retreat(robot, attempt.back_off[-1], q_start, config, timed_move)
+            _lift_then_retreat(robot, attempt.back_off[-1], q_start, config, timed_move, exc)
     return segments, ratios, reports
 
 
@@ -629,27 +634,34 @@ def _lift_then_retreat(
     q_start: np.ndarray,
     config: PlannerConfig,
     timed_move: Callable[[str, str, np.ndarray, str], None],
+    refusal: CollisionRefusal,
 ) -> None:
-    """After a retreat from ``start`` (the back-off's end) was refused for the moved part:
-    the tool rises :data:`LIFT_M` (when the arm can follow it clear of everything), then
-    goes back to ``q_start``; where that is refused for the moved part too, the plan ends
-    without going back (after the lift, or at the back-off's end): the hand has let go and
-    stands clear, and a start pose inside the opened part's box cannot be reached."""
+    """After the retreat from ``start`` (the back-off's end) was refused for the moved part
+    (``refusal``): the tool rises :data:`LIFT_M`, then goes back to ``q_start``. Where the
+    arm cannot follow the lift, or the lift or the way back meets the moved part too, the
+    plan ends without going back (after the lift, or at the back-off's end: the hand has let
+    go and stands clear; a start pose inside the opened part's box cannot be reached), or,
+    with ``config.stay_clear`` off, the refusal is raised."""
+
+    def moved_part(exc: CollisionRefusal) -> bool:
+        return str(exc.obstacle).startswith("moved")
+
     up = line_path(robot.fk(start), np.array([0.0, 0.0, 1.0]), LIFT_M, config.path)
     try:
         lift = follow_path(robot, up, start, ik_config=config.ik, config=config.path)
-        timed_move("lift", f"straight {LIFT_M:.2f} m up, clear of the moved part", lift, "retreat")
     except PathNotFollowable:
-        return
-    except CollisionRefusal as exc:
-        if not str(exc.obstacle).startswith("moved"):
-            raise
-        return
-    try:
-        back = joint_line(lift[-1], q_start)
-        timed_move("retreat", "joint move back to the start state", back, "retreat")
-    except CollisionRefusal as exc:
-        if not str(exc.obstacle).startswith("moved"):
+        if config.stay_clear:
+            return
+        raise refusal from None
+    for name, description, waypoints in (
+        ("lift", f"straight {LIFT_M:.2f} m up, clear of the moved part", lift),
+        ("retreat", "joint move back to the start state", joint_line(lift[-1], q_start)),
+    ):
+        try:
+            timed_move(name, description, waypoints, "retreat")
+        except CollisionRefusal as exc:
+            if config.stay_clear and moved_part(exc):
+                return
             raise
 
 

@@ -40,7 +40,7 @@ from yoeo_robot.errors import Interrupted, RuntimeFailure, SafetyRefusal, YoeoEr
 from yoeo_robot.geometry import make_T
 from yoeo_robot.run import stages
 from yoeo_robot.run.config import RunConfig
-from yoeo_robot.run.obstacles import collision_box
+from yoeo_robot.run.obstacles import PANEL_CLASSES, collision_box
 from yoeo_robot.run.report import (
     TRACEBACK_FILE,
     finish_record,
@@ -339,6 +339,7 @@ def _collision_boxes(
         handle = find_handle(res.task, parts_base, index)
         if handle is not None:
             touched.append(parts_base[handle])
+        target = parts_base[index]
         box = collision_box(
             capture,
             segmentation,
@@ -346,6 +347,7 @@ def _collision_boxes(
             seen.prediction.sem_label,
             res.base_T_camera,
             exclude=touched,
+            front_of=target if target.class_name in PANEL_CLASSES else None,
         )
         report["collision_box"] = box.to_dict()
         return box

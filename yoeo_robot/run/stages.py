@@ -174,7 +174,7 @@ def sim_scene(config: RunConfig, res: RunResources, q_start: np.ndarray) -> SimS
                 object_box=grown(body_box(placed)),
                 target_index=placed.target_part,
                 workspace=WorkspaceBox.from_limits(res.limits),
-                config=PlannerConfig(back_off_shares=SCENE_BACK_OFF_SHARES),
+                config=PlannerConfig(back_off_shares=SCENE_BACK_OFF_SHARES, stay_clear=False),
             )
         except YoeoError as exc:
             return f"no plan on the true geometry ({exc.one_line()})"
