@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from yoeo_robot.drivers.base import FULLY_CLOSED
+from yoeo_robot.drivers.errors import DriverFault
 from yoeo_robot.geometry import invert, rotation_angle_rad
 from yoeo_robot.planning.planner import TaskPlan
 from yoeo_robot.simcheck import ExecutedSegment
@@ -167,6 +168,33 @@ def status_of_error(exc: BaseException) -> str:
     if isinstance(exc, HardwareFault):
         return "fault"
     return "error"
+
+
+HELD_SHORT = 0.1
+"""A finger left this much more closed than an opening asked for is held by what it let go
+of (its tip wedged behind a drawer's bar, pressed there by the part's pull)."""
+
+
+FREEING_TIMEOUT_S = 1.0
+"""How long the freeing full opening waits for the fingers [s]."""
+
+
+def _open_to(arm: Any, closure: float, run: SegmentRun, senses: bool) -> dict[str, Any]:
+    """The fingers opened to ``closure``; on an arm whose fingers report where they stopped
+    (``senses``), a finger held short of it (:data:`HELD_SHORT`) is freed by opening the hand
+    fully, then brought back to ``closure`` before anything moves (the fingers stay inside
+    the envelope the plan was checked with). On sim:9502 two fingers stayed at 0.92 of a
+    0.70 opening and the back-off dragged the drawer to its end stop."""
+    gripper = _gripper_dict(arm.open_gripper(closure=closure))
+    held = gripper.get("closure") or []
+    if senses and closure > 0.0 and held and max(held) > closure + HELD_SHORT:
+        run.extra["held_short"] = [round(float(c), 4) for c in held]
+        try:
+            arm.open_gripper(closure=0.0, timeout_s=FREEING_TIMEOUT_S)
+        except DriverFault:
+            pass  # a finger still creeping free: the opening below waits for it
+        gripper = _gripper_dict(arm.open_gripper(closure=closure))
+    return gripper
 
 
 def check_plan_safety(plan: TaskPlan, limits: Any, q_start: np.ndarray) -> dict[str, Any]:
@@ -360,7 +388,8 @@ def execute_plan(
     if segments is not None:
         # a follow-on move fades from where the arm stands onto its path
         left = next((s.trajectory.q[0] for s in steps if s.kind == "move"), None)
-    if not getattr(arm, "senses_grasp", False):
+    senses = bool(getattr(arm, "senses_grasp", False))
+    if not senses:
         grasp_check = None
     for number, seg in enumerate(steps):
         if first and on_first_command is not None:
@@ -397,7 +426,7 @@ def execute_plan(
                 left = seg.trajectory.q[-1] if _force_aware(run.log) else None
             elif seg.command == "open":
                 closure = 0.0 if seg.closure is None else float(seg.closure)
-                run.gripper = _gripper_dict(arm.open_gripper(closure=closure))
+                run.gripper = _open_to(arm, closure, run, senses)
             elif seg.command == "close":
                 run.gripper = _gripper_dict(arm.close_gripper(mode=close_mode))
                 held = number + 1 < len(steps) and steps[number + 1].compliant
