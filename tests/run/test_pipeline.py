@@ -344,7 +344,20 @@ def emulator_sdk(tmp_path_factory) -> Path:
     return out
 
 
-def test_a_real_arm_never_moves_without_confirmation(tmp_path, sim_calibration, emulator_sdk):
+def test_a_real_arm_never_moves_without_confirmation(
+    tmp_path, sim_calibration, emulator_sdk, monkeypatch
+):
+    import dataclasses
+
+    from yoeo_robot.run import stages
+
+    real_plan = stages.plan_target
+
+    def noted(*args, **kwargs):
+        plan = real_plan(*args, **kwargs)
+        return dataclasses.replace(plan, notes=(*plan.notes, "the arm stays where it ends"))
+
+    monkeypatch.setattr(stages, "plan_target", noted)
     driver = tmp_path / "arm.yaml"
     driver.write_text(f"type: kinova_usb\nlibrary_path: {emulator_sdk}\n")
     config = _oracle(
@@ -361,6 +374,7 @@ def test_a_real_arm_never_moves_without_confirmation(tmp_path, sim_calibration, 
     outcome = run_task(config, confirm=lambda prompt: asked.append(prompt) or False)
     _fails(outcome, "confirm", 4, "not confirmed")
     assert "real arm" in asked[0] and "slider_drawer" in asked[0]
+    assert "(the arm stays where it ends)?" in asked[0]  # the plan's notes are asked about
     assert "execution" not in outcome.report
 
 

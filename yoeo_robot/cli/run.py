@@ -240,6 +240,8 @@ def print_summary(report: dict[str, Any]) -> None:
             f"clearance {plan['min_table_clearance_m'] * 1000:.0f} mm to the table"
             + (f", {box * 1000:.0f} mm to the object box" if box is not None else "")
         )
+        for note in plan.get("notes") or ():
+            console.print(f"plan note: {note}")
     execution = report.get("execution")
     if execution:
         done = sum(1 for s in execution["segments"] if s["status"] == "completed")

@@ -705,7 +705,9 @@ def _confirm(
     prompt = (
         f"Move the real arm ({res.driver_config.type}): task {res.task.name} on part "
         f"{target.get('index')} ({target.get('class_name')}), "
-        f"{plan.summary.duration_s:.1f} s of motion?"
+        f"{plan.summary.duration_s:.1f} s of motion"
+        + "".join(f" ({note})" for note in plan.notes)
+        + "?"
     )
     if confirm is None:
         raise SafetyRefusal(
