@@ -892,10 +892,12 @@ def plan_task(
                 if timed and attempt is not None and not flip:
                     refused.append(attempt)
                 continue
-            if not any(seg.name == "retreat" for seg in segments):
+            last = [seg for seg in segments if seg.kind == "move"][-1]
+            assert last.trajectory is not None
+            if not np.allclose(last.trajectory.q[-1], q_start, atol=1e-6):
                 notes.append(
                     "no way back to the start state clear of the moved part: the arm stays "
-                    "where the " + ("lift" if segments[-1].name == "lift" else "back-off") + " ends"
+                    f"where the {last.name.replace('_', '-')} ends"
                 )
             if flip:
                 notes.append("grasp turned 180 deg about the approach axis")

@@ -1,6 +1,7 @@
 """The obstacle the run's planner keeps the arm out of: the object's body as one box.
 
-:func:`collision_box` builds it from the points perception labels as no part (base frame);
+:func:`collision_box` builds it from the points perception labels as no part (base frame),
+and, for a panel target, the other panels flush with its front;
 the margins here also size the box a simulated scene is accepted with
 (:func:`yoeo_robot.run.stages.sim_scene`).
 """
