@@ -481,15 +481,13 @@ def _next_after_empty_grasp(
     entry: dict[str, Any] = {"target_index": plan.target_index, "message": str(empty)}
     report.setdefault("empty_grasps", []).append(entry)
     record.event("execute", "empty_grasp", target=plan.target_index)
-    _withdraw(state, arm, plan, runs)
-    parts, candidates, table, box_for = state["replan"]
+    (parts, candidates, table, box_for), q_now = _withdraw(state, arm, plan, runs)
     left = [i for i in candidates if i not in tried]
     if not left:
         raise RuntimeFailure(
             f"the grasp on part {plan.target_index} closed on nothing ({empty}), and no other "
             f"{res.task.target_class} is left to try; the arm went back to its start"
         )
-    q_now = np.asarray(arm.joint_positions(), dtype=float)
     attempts: list[dict[str, Any]] = []
     try:
         plan = stages.plan_target(res, parts, left, table, box_for, q_now, attempts)
@@ -503,14 +501,18 @@ def _next_after_empty_grasp(
     return _take_plan(config, res, record, report, state, plan, parts, attempts, q_now, confirm)
 
 
-def _withdraw(state: dict[str, Any], arm: ArmDriver, plan: TaskPlan, runs: list) -> None:
-    """Let go and go back along the plan's reach and approach."""
+def _withdraw(
+    state: dict[str, Any], arm: ArmDriver, plan: TaskPlan, runs: list
+) -> tuple[tuple[Any, ...], np.ndarray]:
+    """Let go and go back along the plan's reach and approach; what planning again needs
+    (``state["replan"]``: parts, candidates, table, box maker) and where the arm stands."""
     from yoeo_robot.planning.planner import withdrawal
     from yoeo_robot.run.execute import execute_plan
 
     physical = state.get("physical")
     on_segment = None if physical is None else physical.on_segment
     execute_plan(arm, plan, runs, segments=withdrawal(plan), on_segment=on_segment)
+    return state["replan"], np.asarray(arm.joint_positions(), dtype=float)
 
 
 def _take_plan(
@@ -573,9 +575,7 @@ def _grasp_again(
     entry = {"target_index": index, "message": str(off), "shift_m": np.round(shift, 4).tolist()}
     report.setdefault("recentred", []).append(entry)
     record.event("execute", "recentre", target=index)
-    _withdraw(state, arm, plan, runs)
-    parts, candidates, table, box_for = state["replan"]
-    q_now = np.asarray(arm.joint_positions(), dtype=float)
+    (parts, candidates, table, box_for), q_now = _withdraw(state, arm, plan, runs)
     moved = list(parts)
     moved[index] = parts[index].transformed(make_T(t=shift), parts[index].frame)
     attempts: list[dict[str, Any]] = []
