@@ -7,11 +7,13 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
 from yoeo_robot.calibration.result import Calibration, write_calibration
 from yoeo_robot.camera import CameraInfo
+from yoeo_robot.drivers.config import ControlConfig
 from yoeo_robot.geometry import make_T
 from yoeo_robot.sim.world import default_world
 from yoeo_robot.trajectory import JointTrajectory
@@ -87,3 +89,24 @@ def line_trajectory(q0, q1, n: int) -> JointTrajectory:
     q = np.asarray(q0) + np.outer(t, np.asarray(q1) - np.asarray(q0))
     qd = np.tile(np.asarray(q1) - np.asarray(q0), (n, 1))
     return JointTrajectory(t=t, q=q, qd=qd, qdd=np.zeros_like(q))
+
+
+class FollowingArm:
+    """A stand-in for a connected arm in ``execute_plan`` tests: it follows every move
+    exactly (no jump allowed at a move's start) and keeps what it was given; ``senses``
+    says whether its fingers report where they stopped. Subclasses give the fingers."""
+
+    def __init__(self, senses: bool = True):
+        self.config = SimpleNamespace(control=ControlConfig())
+        self.q = np.zeros(6)
+        self.senses_grasp = senses
+        self.given: list[JointTrajectory] = []
+
+    def joint_positions(self):
+        return self.q.copy()
+
+    def execute(self, trajectory, *, compliance=None, guard=None):
+        np.testing.assert_allclose(trajectory.q[0], self.q, atol=1e-9)  # no jump
+        self.given.append(trajectory)
+        self.q = trajectory.q[-1].copy()
+        return SimpleNamespace(status="completed", compliance=None, guard=None)

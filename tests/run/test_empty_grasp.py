@@ -7,9 +7,8 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from run_helpers import line_trajectory
+from run_helpers import FollowingArm, line_trajectory
 
-from yoeo_robot.drivers.config import ControlConfig
 from yoeo_robot.planning.planner import Segment, withdrawal
 from yoeo_robot.run.execute import (
     EmptyGrasp,
@@ -24,24 +23,12 @@ def _line(q0, q1):
     return line_trajectory(q0, q1, 51)
 
 
-class _Arm:
+class _Arm(FollowingArm):
     """Follows every move exactly; its fingers close fully unless ``holds``."""
 
     def __init__(self, holds: bool, senses: bool = True):
-        self.config = SimpleNamespace(control=ControlConfig())
-        self.q = np.zeros(6)
+        super().__init__(senses)
         self.holds = holds
-        self.senses_grasp = senses
-        self.given = []
-
-    def joint_positions(self):
-        return self.q.copy()
-
-    def execute(self, trajectory, *, compliance=None, guard=None):
-        np.testing.assert_allclose(trajectory.q[0], self.q, atol=1e-9)  # no jump
-        self.given.append(trajectory)
-        self.q = trajectory.q[-1].copy()
-        return SimpleNamespace(status="completed", compliance=None, guard=None)
 
     def close_gripper(self, mode="force"):
         closure = [0.8, 0.85, 0.8] if self.holds else [1.0, 1.0, 0.9995]

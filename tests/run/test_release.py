@@ -7,34 +7,27 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from run_helpers import line_trajectory
+from run_helpers import FollowingArm, line_trajectory
 
-from yoeo_robot.drivers.config import ControlConfig
 from yoeo_robot.drivers.errors import DriverFault
 from yoeo_robot.planning.planner import Segment
 from yoeo_robot.run.execute import HELD_SHORT, execute_plan
 
 
-class _Arm:
+class _Arm(FollowingArm):
     """Follows every move; two fingers stay wedged at 0.92 on an opening to the pre-shape
     until the hand has opened fully once (or, ``stuck``, whatever it is told)."""
 
     def __init__(self, senses=True, stuck=False, full_open_times_out=False):
-        self.config = SimpleNamespace(control=ControlConfig())
-        self.q = np.zeros(6)
-        self.senses_grasp = senses
+        super().__init__(senses)
         self.stuck = stuck
         self.full_open_times_out = full_open_times_out
         self.freed = False
         self.events = []
 
-    def joint_positions(self):
-        return self.q.copy()
-
     def execute(self, trajectory, *, compliance=None, guard=None):
         self.events.append(("move", None))
-        self.q = trajectory.q[-1].copy()
-        return SimpleNamespace(status="completed", compliance=None, guard=None)
+        return super().execute(trajectory, compliance=compliance, guard=guard)
 
     def close_gripper(self, mode="force"):
         self.events.append(("close", None))
