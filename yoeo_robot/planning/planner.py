@@ -620,12 +620,17 @@ def _time_and_check(
             # a retreat that would sweep through the part the hand moved: lift the tool
             # straight up first, then go back; where the way back still meets it (an opened
             # drawer reaching the start pose), the arm stays where it stands, clear of it
-            if name != "retreat" or not str(exc.obstacle).startswith("moved"):
+            if name != "retreat" or not _meets_moved_part(exc):
                 raise
             del segments[mark[1] :], ratios[mark[2] :], reports[mark[3] :]
             clock = mark[0]
             _lift_then_retreat(robot, attempt.back_off[-1], q_start, config, timed_move, exc)
     return segments, ratios, reports
+
+
+def _meets_moved_part(exc: CollisionRefusal) -> bool:
+    """Whether the refusal is for a box of the part the hand moved (:func:`moved_part_boxes`)."""
+    return str(exc.obstacle).startswith("moved")
 
 
 def _lift_then_retreat(
@@ -643,9 +648,6 @@ def _lift_then_retreat(
     go and stands clear; a start pose inside the opened part's box cannot be reached), or,
     with ``config.stay_clear`` off, the refusal is raised."""
 
-    def moved_part(exc: CollisionRefusal) -> bool:
-        return str(exc.obstacle).startswith("moved")
-
     up = line_path(robot.fk(start), np.array([0.0, 0.0, 1.0]), LIFT_M, config.path)
     try:
         lift = follow_path(robot, up, start, ik_config=config.ik, config=config.path)
@@ -660,7 +662,7 @@ def _lift_then_retreat(
         try:
             timed_move(name, description, waypoints, "retreat")
         except CollisionRefusal as exc:
-            if config.stay_clear and moved_part(exc):
+            if config.stay_clear and _meets_moved_part(exc):
                 return
             raise
 
