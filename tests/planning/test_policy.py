@@ -10,7 +10,12 @@ import pytest
 
 from yoeo_robot.errors import InputError
 from yoeo_robot.planning.examples import example
-from yoeo_robot.planning.policy import choose_target, find_handle, resolve_task_poses
+from yoeo_robot.planning.policy import (
+    _closing_along_face,
+    choose_target,
+    find_handle,
+    resolve_task_poses,
+)
 from yoeo_robot.planning.task import load_task
 
 TASKS = Path(__file__).resolve().parents[2] / "tasks"
@@ -161,6 +166,19 @@ def test_a_lid_handle_on_its_top_or_front_edge_is_approached_from_that_face():
     np.testing.assert_allclose(poses.grasp[:3, 2], -R[:, 1], atol=1e-9)  # toward the hinge
     # across the bar: the fingers close vertically
     assert abs(abs(poses.grasp[:3, 0] @ R[:, 2]) - 1.0) < 1e-9
+    # a round knob there: its closing axis (front-to-back) runs along the approach, so the
+    # fingers close along the hinge, beside the knob, none pressed under the lid's edge
+    knob = dataclasses.replace(
+        on_edge, class_id=CLASS_IDS["round_fixed_handle"], extents=np.array([0.025] * 3)
+    )
+    poses = resolve_task_poses(task, [lid, knob], 0)
+    np.testing.assert_allclose(poses.grasp[:3, 2], -R[:, 1], atol=1e-9)
+    assert abs(abs(poses.grasp[:3, 0] @ R[:, 0]) - 1.0) < 1e-9
+    # whichever of the lid's axes lies a hair nearer the approach
+    for lean in (0.02, -0.02):
+        approach = -R[:, 1] + lean * R[:, 0]
+        closing = _closing_along_face(lid, approach / np.linalg.norm(approach))
+        assert abs(closing @ R[:, 0]) > 0.999 * np.linalg.norm(closing)
     on_side = handle([half[0] + 0.0125, 0.0, -0.03], R[:, 1])
     assert find_handle(task, [lid, on_side], 0) is None
     # without a handle the free edge is pinched, as before

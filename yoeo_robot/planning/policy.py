@@ -144,16 +144,27 @@ def grasp_frame(
             x = across if across @ x >= 0 else -across
     x = x - (x @ z) * z
     if np.linalg.norm(x) < 1e-6:
-        # the closing axis runs along the approach (a handle on another face than the
-        # task's usual one): close along the target axis most across the approach
-        k = int(np.argmin(np.abs(R_t.T @ z)))
-        x = R_t[:, k] - (R_t[:, k] @ z) * z
+        x = _closing_along_face(target, z)
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     T = np.eye(4)
     T[:3, :3] = np.column_stack([x, y, z])
     T[:3, 3] = point
     return T
+
+
+def _closing_along_face(target: PartEstimate, approach: np.ndarray) -> np.ndarray:
+    """A closing axis across ``approach`` when the task's runs along it (a handle on another
+    face than the task's usual one, e.g. a round knob on a lid's free edge): the target axis
+    across the approach along which the target is longest, so the fingers close beside the
+    handle along the face, not over the face's edges (on a lid's edge: along the hinge, no
+    finger pressed under the lid against the box's wall)."""
+    R = np.asarray(target.R, dtype=float)
+    extents = np.asarray(target.extents, dtype=float)
+    along = np.abs(R.T @ approach)
+    across = np.flatnonzero(along < 0.5)
+    k = int(across[np.argmax(extents[across])]) if len(across) else int(np.argmin(along))
+    return R[:, k] - (R[:, k] @ approach) * approach
 
 
 def _face_normal_nearest(target: PartEstimate, point: np.ndarray) -> np.ndarray:
