@@ -29,7 +29,7 @@ import time
 import traceback
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from itertools import pairwise
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -154,6 +154,21 @@ class StageTimer:
         self.current = None
 
 
+@dataclass
+class _Run:
+    """What the stages of one run share: its settings and setup, its record, stage timer and
+    report, what the stages got so far (``state``: for the pictures and for planning again)
+    and how a real arm's motion is confirmed (see :func:`run_once`)."""
+
+    config: RunConfig
+    res: RunResources
+    record: RunRecord
+    timer: StageTimer
+    report: dict[str, Any]
+    state: dict[str, Any] = field(default_factory=dict)
+    confirm: Callable[[str], bool] | None = None
+
+
 def run_once(
     config: RunConfig,
     res: RunResources,
@@ -178,7 +193,8 @@ def run_once(
         "mode": config.mode,
         "run_dir": str(record.folder),
     }
-    state: dict[str, Any] = {}
+    run = _Run(config, res, record, timer, report, confirm=confirm)
+    state = run.state
     error: BaseException | None = None
     arm = None
     physics = is_physical(config, res)
@@ -194,7 +210,7 @@ def run_once(
             # the physics arm is built with its world, once the scene is made: at home
             q_start = np.asarray(res.robot.home_q, dtype=float)
         report["q_start_deg"] = np.round(np.degrees(q_start), 3).tolist()
-        plan = _perceive_and_plan(config, res, record, timer, report, state, q_start)
+        plan = _perceive_and_plan(run, q_start)
         if physics:
             arm = state["physical"].arm
         if config.mode == "dry-run":
@@ -207,7 +223,7 @@ def run_once(
                 record.wait()
                 space = stages.check_record_space(record, plan, pictures=config.pictures)
                 record.event("record", "space", **space)
-            _execute_and_check(config, res, record, timer, report, state, arm, plan, confirm)
+            _execute_and_check(run, arm, plan)
     except KeyboardInterrupt:
         error = Interrupted("interrupted; nothing further was sent to the arm")
     except YoeoError as exc:
@@ -224,20 +240,14 @@ def run_once(
         if arm is None and "physical" in state:
             arm = state["physical"].arm
         stages.close_arm(arm, record)
-    return _finish(config, res, record, timer, report, state, error, setup_ms)
+    return _finish(run, error, setup_ms)
 
 
-def _perceive_and_plan(
-    config: RunConfig,
-    res: RunResources,
-    record: RunRecord,
-    timer: StageTimer,
-    report: dict[str, Any],
-    state: dict[str, Any],
-    q_start: np.ndarray,
-) -> TaskPlan:
+def _perceive_and_plan(run: _Run, q_start: np.ndarray) -> TaskPlan:
     """The stages from the sim scene to the safety check: the plan that may be executed.
-    What each stage got is kept in ``state`` (for the pictures) as soon as it has it."""
+    What each stage got is kept in ``run.state`` (for the pictures) as soon as it has it."""
+    config, res, record, timer = run.config, run.res, run.record, run.timer
+    report, state = run.report, run.state
     sim_scene = None
     if res.world is not None:
         with timer.stage("scene"):
@@ -295,7 +305,7 @@ def _perceive_and_plan(
         )
         box_for = None
         if config.planning.object_box:
-            box_for = _collision_boxes(res, capture, segmentation, seen, parts.base, report)
+            box_for = _collision_boxes(run, capture, segmentation, seen, parts.base)
 
     attempts: list[dict[str, Any]] = []
     # every candidate's refusal stays in the report, also when none can be planned on
@@ -323,16 +333,17 @@ def _perceive_and_plan(
 
 
 def _collision_boxes(
-    res: RunResources,
+    run: _Run,
     capture: Capture,
     segmentation: Segmentation,
     seen: stages.Perception,
     parts_base: list[PartEstimate],
-    report: dict[str, Any],
 ) -> Callable[[int], ObjectBox]:
     """The object box to plan with for each target candidate (the target and its handle
     left out of the body); the last one made is the report's ``collision_box``."""
     from yoeo_robot.planning.policy import find_handle
+
+    res, report = run.res, run.report
 
     def box_for(index: int) -> ObjectBox:
         touched = [parts_base[index]]
@@ -355,22 +366,14 @@ def _collision_boxes(
     return box_for
 
 
-def _execute_and_check(
-    config: RunConfig,
-    res: RunResources,
-    record: RunRecord,
-    timer: StageTimer,
-    report: dict[str, Any],
-    state: dict[str, Any],
-    arm: ArmDriver,
-    plan: TaskPlan,
-    confirm: Callable[[str], bool] | None,
-) -> None:
+def _execute_and_check(run: _Run, arm: ArmDriver, plan: TaskPlan) -> None:
     """Confirm (a real arm), execute the plan on ``arm`` and, for a sim scene on the mock,
     check the result against the simulator's true articulation."""
+    config, res, record, timer = run.config, run.res, run.record, run.timer
+    report, state = run.report, run.state
     if config.mode == "real":
         with timer.stage("confirm"):
-            _confirm(config, res, plan, report, confirm)
+            _confirm(run, plan)
     runs: list[SegmentRun] = []
     state["runs"] = runs
 
@@ -417,28 +420,24 @@ def _execute_and_check(
                     )
                     break
                 except EmptyGrasp as empty:
-                    plan = _next_after_empty_grasp(
-                        config, res, record, report, state, arm, plan, runs, tried, empty, confirm
-                    )
+                    plan = _next_after_empty_grasp(run, arm, plan, runs, tried, empty)
                 except OffCentreGrasp as off:
                     sides = recentred.setdefault(plan.target_index, [])
                     sides.append(float(off.toward_y))
-                    plan = _grasp_again(
-                        config, res, record, report, state, arm, plan, runs, off, sides, confirm
-                    )
+                    plan = _grasp_again(run, arm, plan, runs, off, sides)
                 follow(plan)
         except BaseException as exc:
             if physical is not None:
                 # what the world says of a stopped run is kept (over-torque, a stall ...)
                 stopped = exc
-                record.attempt(lambda: _judge_physical(res, record, report, state, runs, stopped))
+                record.attempt(lambda: _judge_physical(run, runs, stopped))
             raise
         finally:
             report["execution"] = record_execution(record, runs, plan)
     report["status"] = "ok"
     if physical is not None:
         with timer.stage("check", world="physics"):
-            check = _judge_physical(res, record, report, state, runs, None)
+            check = _judge_physical(run, runs, None)
             if check.success is False:
                 raise RuntimeFailure(f"physical check failed ({check.category}): {check.message}")
         return
@@ -461,27 +460,18 @@ def _execute_and_check(
 
 
 def _next_after_empty_grasp(
-    config: RunConfig,
-    res: RunResources,
-    record: RunRecord,
-    report: dict[str, Any],
-    state: dict[str, Any],
-    arm: ArmDriver,
-    plan: TaskPlan,
-    runs: list,
-    tried: list[int],
-    empty: BaseException,
-    confirm: Callable[[str], bool] | None,
+    run: _Run, arm: ArmDriver, plan: TaskPlan, runs: list, tried: list[int], empty: BaseException
 ) -> TaskPlan:
     """After a grasp that closed on nothing: open the fingers, go back along the reach and
     the approach (:func:`~yoeo_robot.planning.planner.withdrawal`), and plan on the next
     candidate not tried yet, from where the arm stands; the plan to execute next. Each empty
     grasp is kept in ``report["empty_grasps"]``. Raises :class:`RuntimeFailure` (exit 1) when
     no candidate is left or none can be planned on (the arm back at the start)."""
+    res = run.res
     entry: dict[str, Any] = {"target_index": plan.target_index, "message": str(empty)}
-    report.setdefault("empty_grasps", []).append(entry)
-    record.event("execute", "empty_grasp", target=plan.target_index)
-    (parts, candidates, table, box_for), q_now = _withdraw(state, arm, plan, runs)
+    run.report.setdefault("empty_grasps", []).append(entry)
+    run.record.event("execute", "empty_grasp", target=plan.target_index)
+    (parts, candidates, table, box_for), q_now = _withdraw(run, arm, plan, runs)
     left = [i for i in candidates if i not in tried]
     if not left:
         raise RuntimeFailure(
@@ -498,44 +488,40 @@ def _next_after_empty_grasp(
         ) from None
     tried.append(plan.target_index)
     entry["then"] = plan.target_index
-    return _take_plan(config, res, record, report, state, plan, parts, attempts, q_now, confirm)
+    return _take_plan(run, plan, parts, attempts, q_now)
 
 
 def _withdraw(
-    state: dict[str, Any], arm: ArmDriver, plan: TaskPlan, runs: list
+    run: _Run, arm: ArmDriver, plan: TaskPlan, runs: list
 ) -> tuple[tuple[Any, ...], np.ndarray]:
     """Let go and go back along the plan's reach and approach; what planning again needs
     (``state["replan"]``: parts, candidates, table, box maker) and where the arm stands."""
     from yoeo_robot.planning.planner import withdrawal
     from yoeo_robot.run.execute import execute_plan
 
-    physical = state.get("physical")
+    physical = run.state.get("physical")
     on_segment = None if physical is None else physical.on_segment
     execute_plan(arm, plan, runs, segments=withdrawal(plan), on_segment=on_segment)
-    return state["replan"], np.asarray(arm.joint_positions(), dtype=float)
+    return run.state["replan"], np.asarray(arm.joint_positions(), dtype=float)
 
 
 def _take_plan(
-    config: RunConfig,
-    res: RunResources,
-    record: RunRecord,
-    report: dict[str, Any],
-    state: dict[str, Any],
+    run: _Run,
     plan: TaskPlan,
     parts: list[PartEstimate],
     attempts: list[dict[str, Any]],
     q_now: np.ndarray,
-    confirm: Callable[[str], bool] | None = None,
 ) -> TaskPlan:
     """A new plan from where the arm stands: checked, recorded, confirmed on a real arm."""
-    stages.check_safety(plan, res.limits, q_now)
-    state["plan"] = plan
-    state["target"] = plan.target_index
-    record_plan(record, plan)
-    report["target"] = target_summary(parts[plan.target_index], plan.target_index, plan, attempts)
-    report["plan"] = plan_summary(plan)
-    if config.mode == "real":
-        _confirm(config, res, plan, report, confirm)
+    stages.check_safety(plan, run.res.limits, q_now)
+    run.state["plan"] = plan
+    run.state["target"] = plan.target_index
+    record_plan(run.record, plan)
+    index = plan.target_index
+    run.report["target"] = target_summary(parts[index], index, plan, attempts)
+    run.report["plan"] = plan_summary(plan)
+    if run.config.mode == "real":
+        _confirm(run, plan)
     return plan
 
 
@@ -552,17 +538,7 @@ def recentre_step(step_m: float, sides: list[float]) -> float:
 
 
 def _grasp_again(
-    config: RunConfig,
-    res: RunResources,
-    record: RunRecord,
-    report: dict[str, Any],
-    state: dict[str, Any],
-    arm: ArmDriver,
-    plan: TaskPlan,
-    runs: list,
-    off: BaseException,
-    sides: list[float],
-    confirm: Callable[[str], bool] | None,
+    run: _Run, arm: ArmDriver, plan: TaskPlan, runs: list, off: BaseException, sides: list[float]
 ) -> TaskPlan:
     """After a grasp that holds its part by two fingers of three: let go, go back, and plan
     the same part again with its estimate moved toward the side the fingers that stopped on
@@ -570,24 +546,25 @@ def _grasp_again(
     ``task.gripper.recentre_m``: half as far back when the last move overshot); the part as
     it was when that cannot be planned. Kept in ``report["recentred"]``; the moved estimate
     stays the one later plans use."""
+    res = run.res
     index = plan.target_index
     shift = recentre_step(res.task.gripper.recentre_m, sides) * plan.grasp_pose[:3, 1]
     entry = {"target_index": index, "message": str(off), "shift_m": np.round(shift, 4).tolist()}
-    report.setdefault("recentred", []).append(entry)
-    record.event("execute", "recentre", target=index)
-    (parts, candidates, table, box_for), q_now = _withdraw(state, arm, plan, runs)
+    run.report.setdefault("recentred", []).append(entry)
+    run.record.event("execute", "recentre", target=index)
+    (parts, candidates, table, box_for), q_now = _withdraw(run, arm, plan, runs)
     moved = list(parts)
     moved[index] = parts[index].transformed(make_T(t=shift), parts[index].frame)
     attempts: list[dict[str, Any]] = []
     try:
         again = stages.plan_target(res, moved, [index], table, box_for, q_now, attempts)
         chosen = moved
-        state["replan"] = (moved, candidates, table, box_for)
+        run.state["replan"] = (moved, candidates, table, box_for)
     except SafetyRefusal:
         entry["shift_m"] = None  # the moved grasp could not be planned: the one as estimated
         again = stages.plan_target(res, parts, [index], table, box_for, q_now, attempts)
         chosen = parts
-    return _take_plan(config, res, record, report, state, again, chosen, attempts, q_now, confirm)
+    return _take_plan(run, again, chosen, attempts, q_now)
 
 
 def is_physical(config: RunConfig, res: RunResources) -> bool:
@@ -608,39 +585,28 @@ def _as_kinematic(runs: list[SegmentRun]) -> list[ExecutedSegment]:
     return out
 
 
-def _judge_physical(
-    res: RunResources,
-    record: RunRecord,
-    report: dict[str, Any],
-    state: dict[str, Any],
-    runs: list[SegmentRun],
-    error: BaseException | None,
-):
+def _judge_physical(run: _Run, runs: list[SegmentRun], error: BaseException | None):
     """The physics world's verdict (``sim_check``), the kinematic check of the same joint
     log beside it (``kinematic_check``), and the world's summary (``physics``)."""
     from yoeo_robot.simcheck import check_in_sim
 
-    physical = state["physical"]
+    res, state = run.res, run.state
     placed = state["capture"].truth.placed
-    check = physical.record_verdict(res.task.target_class, runs, error, record, report)
-    kinematic = check_in_sim(res.task.target_class, placed, _as_kinematic(runs), res.robot.fk)
-    report["kinematic_check"] = kinematic.to_dict()
+    target = res.task.target_class
+    check = state["physical"].record_verdict(target, runs, error, run.record, run.report)
+    kinematic = check_in_sim(target, placed, _as_kinematic(runs), res.robot.fk)
+    run.report["kinematic_check"] = kinematic.to_dict()
     state["physics_check"] = check
     return check
 
 
 def _finish(
-    config: RunConfig,
-    res: RunResources,
-    record: RunRecord,
-    timer: StageTimer,
-    report: dict[str, Any],
-    state: dict[str, Any],
-    error: BaseException | None,
-    setup_ms: dict[str, float] | None,
+    run: _Run, error: BaseException | None, setup_ms: dict[str, float] | None
 ) -> RunOutcome:
     """Complete the report (status, where it stopped, timings, latency), write
     ``result.json``, draw the pictures and write ``result.json`` again with them."""
+    config, res, record, timer = run.config, run.res, run.record, run.timer
+    report, state = run.report, run.state
     stopped_at = timer.current if error is not None else None
     error, stopped_at = settle_record(record, report, error, stopped_at)
     if error is not None:
@@ -691,13 +657,9 @@ def _finish(
     )
 
 
-def _confirm(
-    config: RunConfig,
-    res: RunResources,
-    plan: TaskPlan,
-    report: dict[str, Any],
-    confirm: Callable[[str], bool] | None,
-) -> None:
+def _confirm(run: _Run, plan: TaskPlan) -> None:
+    """Ask before a real arm moves (``--yes`` says yes); refused when not confirmed."""
+    config, res, report, confirm = run.config, run.res, run.report, run.confirm
     if config.assume_yes:
         report["confirmed"] = "--yes"
         return
