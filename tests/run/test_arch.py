@@ -1,4 +1,5 @@
-"""A bucket handle's arch fitted with the bucket as its frame: pivot line, lean, apex."""
+"""A bucket handle's arch fitted with the bucket as its frame: pivot line, lean, apex; and a
+handle folded flat around the bucket, under its lip."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import numpy as np
 import pytest
 
 from yoeo_robot.geometry import rotation_about
-from yoeo_robot.partfit.arch import ArchConfig, fit_arch
+from yoeo_robot.partfit.arch import ArchConfig, fit_arch, fit_folded
 from yoeo_robot.parts import CLASS_IDS
 
 MIN_POINTS = ArchConfig().min_points
@@ -15,6 +16,8 @@ PIVOT_MARGIN_M = ArchConfig().pivot_margin_m
 UP = np.array([0.0, 0.0, 1.0])
 CENTRE = np.array([0.5, -0.2])
 RIM_Z, RADIUS = 0.27, 0.13
+CAMERA = np.array([0.5, -1.2, 0.8])
+"""The camera of :func:`_bucket`'s view (in -y of the bucket, looking down on it)."""
 
 
 def _arch(rng, n=400, lean_deg=55.0, yaw_deg=30.0, half_width=0.145, height=0.16, drop=0.02):
@@ -93,6 +96,9 @@ def test_the_arch_is_recovered_at_any_lean(lean):
     assert fit.part is not None, fit.reason
     _check(fit.part, truth)
     assert fit.inliers is not None and len(fit.inliers) == fit.on_curve > 0.8 * len(arch)
+    # seen from the camera, a standing arch is not taken for one folded flat
+    seen = fit_arch(*_scene(arch, np.vstack([wall, rim])), camera=CAMERA)
+    assert not seen.folded and np.array_equal(seen.part.t, fit.part.t)
 
 
 def test_the_rim_and_wall_labelled_handle_do_not_take_the_arch():
@@ -204,3 +210,87 @@ def test_the_bundled_bucket_view_gives_its_arch():
     }
     _check(fit.part, truth, apex_m=0.012, pivot_m=0.02, axis_deg=3.0)
     assert fit.on_curve > 0.5 * np.count_nonzero(handle)
+
+
+def _folded(rng, fold_deg, n=600, half_width=0.15, depth=0.17, drop=0.025, ears=True):
+    """Points of a handle folded flat around :func:`_bucket`, as :data:`CAMERA` sees them:
+    a level half ellipse ``drop`` under the rim, from the pivot on one side through the apex
+    at bearing ``fold_deg`` about the bucket's axis to the other pivot; only the part on the
+    camera's side of the bucket (bearings within 110 deg of the camera's), with the pivots'
+    ears (small boxes on the wall). Returns (points, truth dict)."""
+    fold = np.radians(fold_deg)
+    rise = np.array([np.cos(fold), np.sin(fold), 0.0])
+    along = np.cross(UP, rise)
+    angles = rng.uniform(0.0, np.pi, n)
+    pivot_mid = np.array([*CENTRE, RIM_Z - drop])
+    points = (
+        pivot_mid
+        + np.outer(half_width * np.cos(angles), along)
+        + np.outer(depth * np.sin(angles), rise)
+        + rng.normal(0.0, 0.0015, (n, 3))
+    )
+    if ears:
+        for side in (-1.0, 1.0):
+            ear = np.column_stack(
+                [rng.uniform(RADIUS, half_width + 0.005, 40), rng.uniform(-0.01, 0.01, 40)]
+            )
+            ear = (
+                pivot_mid[:2]
+                + side * np.outer(ear[:, 0], along[:2])
+                + np.outer(ear[:, 1], rise[:2])
+            )
+            z = pivot_mid[2] + rng.uniform(-0.015, 0.012, 40)
+            points = np.vstack([points, np.column_stack([ear, z])])
+    towards = np.arctan2(CAMERA[1] - CENTRE[1], CAMERA[0] - CENTRE[0])
+    bearing = np.arctan2(points[:, 1] - CENTRE[1], points[:, 0] - CENTRE[0])
+    seen = np.abs((bearing - towards + np.pi) % (2.0 * np.pi) - np.pi) < np.radians(110.0)
+    truth = {"axis": along, "pivot_mid": pivot_mid, "apex": pivot_mid + rise * depth}
+    return points[seen], truth
+
+
+@pytest.mark.parametrize("fold", [-90.0, -45.0, 0.0, -150.0, 20.0])
+def test_a_handle_folded_flat_around_the_bucket_is_fitted(fold):
+    """Folded toward the camera (-90 deg), beside it or away from it: the pivot line, the
+    apex and the joint of the half ring under the lip, whatever the points' labels."""
+    rng = np.random.default_rng(int(fold) + 300)
+    ring, truth = _folded(rng, fold)
+    wall, rim = _bucket(rng)
+    points, handle, _ = _scene(ring, np.vstack([wall, rim]))
+    handle[:] = False  # the network labelled none of it
+    fit = fit_arch(points, handle, ~handle, camera=CAMERA)
+    assert fit.part is not None and fit.folded, fit.reason
+    _check(fit.part, truth, apex_m=0.015, pivot_m=0.012, axis_deg=6.0)
+    # its box: x along the pivots, z toward the apex, level
+    assert abs(fit.part.R[2, 2]) < 1e-9 and abs(fit.part.R[2, 0]) < 1e-9
+    assert fit.on_curve > 0.7 * len(ring)
+    # without the camera the arc's ends cannot tell the pivot from where it passes behind
+    assert not fit_arch(points, handle, ~handle).folded
+
+
+def test_no_folded_handle_on_a_rectangular_container_or_on_two_legs():
+    rng = np.random.default_rng(12)
+    ring, _ = _folded(rng, -60.0)
+    # a basket's body: a rectangle's walls up to its rim, no circle to hang a ring about
+    side = rng.uniform(-1.0, 1.0, 3000)
+    edge = rng.integers(0, 4, 3000)
+    half = np.array([RADIUS, 0.6 * RADIUS])
+    xy = (
+        np.where(
+            (edge < 2)[:, None],
+            np.column_stack([np.where(edge == 0, -1.0, 1.0), side]),
+            np.column_stack([side, np.where(edge == 2, -1.0, 1.0)]),
+        )
+        * half
+        + CENTRE
+    )
+    basket = np.column_stack([xy, rng.uniform(0.02, RIM_Z, 3000)])
+    points = np.vstack([ring, basket])
+    fit = fit_folded(points, np.ones(len(points), bool), CAMERA)
+    assert fit.part is None and "round" in fit.reason
+    # points outside a round rim on two short runs (a standing arch's legs under the lip)
+    wall, rim = _bucket(rng)
+    across = (ring[:, :2] - CENTRE) @ np.array([np.cos(-0.5), np.sin(-0.5)])
+    legs = ring[np.abs(across) < 0.02]
+    points = np.vstack([legs, wall, rim])
+    fit = fit_folded(points, np.ones(len(points), bool), CAMERA)
+    assert fit.part is None and "arc" in fit.reason

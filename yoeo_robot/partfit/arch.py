@@ -10,9 +10,19 @@ fix the rest: :func:`fit_arch` is a two-point RANSAC over a few pivot heights ab
 on the points labelled handle or lid and every point standing above the rim, then a robust
 least-squares refit of the whole arch. Points on the rim's band count for little (a rim
 labelled handle is a level ring an arch fitted flat along it would otherwise take); a level
-plane is never the arch's. :class:`ArchSnap` snaps a network's handle instead: its pivot
-line levelled, its top onto the top of its points in the arch's plane, and an arch shorter
-than its seen legs grown down to them.
+plane is never the standing arch's.
+
+A handle folded flat (:func:`fit_folded`) hangs from its pivots around the outside of a
+round container, under its lip: a level half ring about the container's axis, outside the
+rim's circle, whatever the network labelled its points. Near-circular, its arc alone does
+not show where its pivots are; the ends of the arc the camera sees do: one is a pivot, the
+other where the ring passes behind the container, and the pivot is the end on the camera's
+side (unless the arc spans both). :func:`fit_arch` keeps the folded arch when it holds more
+points than the standing one.
+
+:class:`ArchSnap` snaps a network's handle instead: its pivot line levelled, its top onto
+the top of its points in the arch's plane, and an arch shorter than its seen legs grown
+down to them.
 
 Frames: base frame (z up), metres. A part is in the hinge_handle's box frame: x along the
 pivot line, z from it toward the apex, the pivot line on the box's bottom edge.
@@ -31,7 +41,16 @@ from yoeo_robot.partfit.protocol import Fit, FitContext, Refinement
 from yoeo_robot.parts import CLASS_IDS, PartEstimate
 from yoeo_robot.segmentation.tabletop import object_centre
 
-__all__ = ["ArchConfig", "ArchFit", "ArchSnap", "ArchSnapConfig", "fit_arch", "rim_height"]
+__all__ = [
+    "ArchConfig",
+    "ArchFit",
+    "ArchSnap",
+    "ArchSnapConfig",
+    "FoldedConfig",
+    "fit_arch",
+    "fit_folded",
+    "rim_height",
+]
 
 UP = np.array([0.0, 0.0, 1.0])
 
@@ -95,15 +114,50 @@ class ArchConfig:
 
 
 @dataclass(frozen=True)
+class FoldedConfig:
+    """:func:`fit_folded`: a bucket handle folded flat around a round container."""
+
+    rim_band_m: tuple[float, float] = (-0.008, 0.004)
+    """Body points between these heights from the rim trace its circle [m] ..."""
+    rim_radius_m: tuple[float, float] = (0.04, 0.4)
+    """... of a plausible radius [m] ..."""
+    max_out_of_round: float = 0.1
+    """... round: the points' median distance off the circle under this share of its radius
+    (a basket's rectangle is not) ..."""
+    lip_percentile: float = 90.0
+    """... and the lip's radius this percentile of their distances from its centre."""
+    radial_m: tuple[float, float] = (0.003, 0.15)
+    """The ring's points stand this far outside the lip ... [m]"""
+    depth_m: tuple[float, float] = (0.004, 0.075)
+    """... this far under the rim (the pivots hang under the lip) ... [m]"""
+    level_band_m: float = 0.015
+    """... and within this of their median height (the ring is level) [m]."""
+    min_span_deg: float = 60.0
+    """The seen arc spans at least this about the axis ..."""
+    bin_deg: float = 10.0
+    min_filled: float = 0.7
+    """... with this share of its ``bin_deg`` sectors holding points (a standing arch's legs
+    come under the lip on two short runs)."""
+    end_percentile: float = 2.0
+    """The arc's ends: this percentile of its points' bearings from either side."""
+    both_pivots_deg: float = 160.0
+    """An arc spanning this much shows both pivots: the fold is its middle."""
+    refits: int = 4
+    """Rounds of the half ellipse's least squares, each on the points within the curve band
+    of the last."""
+
+
+@dataclass(frozen=True)
 class ArchFit:
     """What :func:`fit_arch` found: the part (None when no arch is kept), the number of
-    points on its curve, why none was kept, and the indices (into the points given) of the
-    points on the curve."""
+    points on its curve, why none was kept, the indices (into the points given) of the
+    points on the curve, and whether it is folded flat (:func:`fit_folded`)."""
 
     part: PartEstimate | None
     on_curve: int = 0
     reason: str = ""
     inliers: np.ndarray | None = None
+    folded: bool = False
 
 
 @dataclass(frozen=True)
@@ -267,15 +321,35 @@ def fit_arch(
     score: float = 1.0,
     seed: int = 0,
     hypotheses: int | None = None,
+    camera: np.ndarray | None = None,
     config: ArchConfig = ArchConfig(),
+    folded: FoldedConfig = FoldedConfig(),
 ) -> ArchFit:
     """The bucket handle of the object whose points (N,3, base frame) are ``points``, of
     which ``handle`` (N, bool) are labelled handle or lid and ``body`` (N, bool) as no part,
-    as a hinge_handle part with ``score`` (see the module docstring)."""
+    as a hinge_handle part with ``score`` (see the module docstring): the standing arch, or,
+    given the ``camera``'s position, the one folded flat when that holds more points."""
     pts = np.asarray(points, dtype=float)
     handle, body = np.asarray(handle, dtype=bool), np.asarray(body, dtype=bool)
     if np.count_nonzero(body) < config.min_body_points:
         return ArchFit(None, reason=f"{np.count_nonzero(body)} body points to place the pivots")
+    standing = _fit_standing(pts, handle, body, score, seed, hypotheses, config)
+    if camera is None:
+        return standing
+    flat = fit_folded(pts, body, camera, score=score, config=config, folded=folded)
+    return flat if flat.on_curve > standing.on_curve else standing
+
+
+def _fit_standing(
+    pts: np.ndarray,
+    handle: np.ndarray,
+    body: np.ndarray,
+    score: float,
+    seed: int,
+    hypotheses: int | None,
+    config: ArchConfig,
+) -> ArchFit:
+    """:func:`fit_arch`'s standing arch."""
     rim = rim_height(pts[body], config)
     axis_xy = object_centre(pts[body & (pts[:, 2] < rim + config.footprint_band_m)])[:2]
     index = np.flatnonzero(handle | (pts[:, 2] > rim + config.above_rim_m))
@@ -299,12 +373,19 @@ def fit_arch(
     count = int(np.count_nonzero(on))
     if count < config.min_points:
         return ArchFit(None, count, f"{count} points on the best arch (need {config.min_points})")
-    offsets = np.abs((cand[on] - arch.middle) @ arch.normal)
+    return ArchFit(_arch_part(arch, cand[on], score, config), count, "", index[on])
+
+
+def _arch_part(arch: _Arch, on: np.ndarray, score: float, config: ArchConfig) -> PartEstimate:
+    """The hinge_handle part of ``arch``, whose points on its curve are ``on``: its box from
+    the pivot line (``pivot_margin_m`` beyond it) to the apex, the bar's thickness from the
+    points' spread off the arch's plane."""
+    offsets = np.abs((on - arch.middle) @ arch.normal)
     bar = float(np.clip(2.0 * np.percentile(offsets, 90), *config.bar_m))
     R = np.stack([arch.along, np.cross(arch.rise, arch.along), arch.rise], axis=1)
     height = arch.height + config.pivot_margin_m
     extents = np.array([2.0 * arch.half_width, bar, height])
-    part = PartEstimate(
+    return PartEstimate(
         class_id=CLASS_IDS["hinge_handle"],
         score=float(score),
         R=R,
@@ -313,7 +394,96 @@ def fit_arch(
         extents=extents,
         frame="base",
     ).with_prior_joint()
-    return ArchFit(part, count, "", index[on])
+
+
+def _circle(xy: np.ndarray) -> tuple[np.ndarray, float]:
+    """The circle (centre (2,), radius) through points ``xy`` (M,2), algebraic least squares."""
+    A = np.column_stack([2.0 * xy, np.ones(len(xy))])
+    (cx, cy, k), *_ = np.linalg.lstsq(A, np.sum(xy**2, axis=1), rcond=None)
+    centre = np.array([cx, cy])
+    return centre, float(np.sqrt(max(k + centre @ centre, 0.0)))
+
+
+def _wrap(angle: np.ndarray) -> np.ndarray:
+    return (angle + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def fit_folded(
+    points: np.ndarray,
+    body: np.ndarray,
+    camera: np.ndarray,
+    *,
+    score: float = 1.0,
+    config: ArchConfig = ArchConfig(),
+    folded: FoldedConfig = FoldedConfig(),
+) -> ArchFit:
+    """The bucket handle folded flat (see the module docstring) of the object whose points
+    (N,3, base frame) are ``points``, ``body`` (N, bool) those labelled no part, seen from
+    ``camera`` (3,): the rim's circle from the body's points under the rim; the ring's points
+    outside it at one height under the rim; the pivot at the end of their arc on the
+    camera's side, the fold a quarter turn from it toward the arc; the half ellipse's
+    semi-axes by least squares."""
+    pts = np.asarray(points, dtype=float)
+    f = folded
+    rim = rim_height(pts[body], config)
+    below = pts[:, 2] - rim
+    band = body & (below > f.rim_band_m[0]) & (below < f.rim_band_m[1])
+    if np.count_nonzero(band) < config.min_points:
+        return ArchFit(None, reason="too few rim points for its circle", folded=True)
+    centre, radius = _circle(pts[band, :2])
+    off_round = float(np.median(np.abs(np.linalg.norm(pts[band, :2] - centre, axis=1) - radius)))
+    if (
+        not f.rim_radius_m[0] < radius < f.rim_radius_m[1]
+        or off_round > f.max_out_of_round * radius
+    ):
+        return ArchFit(None, reason="the rim is not round", folded=True)
+    lip = float(np.percentile(np.linalg.norm(pts[band, :2] - centre, axis=1), f.lip_percentile))
+    rho = np.linalg.norm(pts[:, :2] - centre, axis=1)
+    cand = (rho > lip + f.radial_m[0]) & (rho < lip + f.radial_m[1])
+    cand &= (below < -f.depth_m[0]) & (below > -f.depth_m[1])
+    if np.count_nonzero(cand) < config.min_points:
+        return ArchFit(None, reason="no ring outside the rim", folded=True)
+    height = float(np.median(pts[cand, 2]))
+    index = np.flatnonzero(cand & (np.abs(pts[:, 2] - height) < f.level_band_m))
+    q = pts[index, :2] - centre
+    bearing = np.arctan2(q[:, 1], q[:, 0])
+    mean = float(np.arctan2(np.mean(np.sin(bearing)), np.mean(np.cos(bearing))))
+    rel = _wrap(bearing - mean)
+    lo, hi = np.percentile(rel, [f.end_percentile, 100.0 - f.end_percentile])
+    sectors = np.arange(lo, hi + 1e-9, np.radians(f.bin_deg))
+    filled = np.mean(np.histogram(rel, bins=sectors)[0] > 0) if len(sectors) > 2 else 0.0
+    if hi - lo < np.radians(f.min_span_deg) or filled < f.min_filled:
+        return ArchFit(None, reason="no level arc outside the rim", folded=True)
+    seen_from = float(np.arctan2(camera[1] - centre[1], camera[0] - centre[0]))
+    if hi - lo >= np.radians(f.both_pivots_deg):
+        fold = mean + (lo + hi) / 2.0
+    elif abs(_wrap(mean + lo - seen_from)) <= abs(_wrap(mean + hi - seen_from)):
+        fold = mean + lo + np.pi / 2.0
+    else:
+        fold = mean + hi - np.pi / 2.0
+    rise = np.array([np.cos(fold), np.sin(fold), 0.0])
+    along = np.cross(UP, rise)
+    x, y = q @ along[:2], q @ rise[:2]
+    keep = y > -config.curve_band_m
+    for _ in range(f.refits):
+        if np.count_nonzero(keep) < config.min_points:
+            return ArchFit(None, reason="too few points on the ring", folded=True)
+        (inv_a2, inv_c2), *_ = np.linalg.lstsq(
+            np.column_stack([x[keep] ** 2, y[keep] ** 2]),
+            np.ones(np.count_nonzero(keep)),
+            rcond=None,
+        )
+        if inv_a2 <= 0.0 or inv_c2 <= 0.0:
+            return ArchFit(None, reason="the ring is no half ellipse", folded=True)
+        a, c = 1.0 / np.sqrt(inv_a2), 1.0 / np.sqrt(inv_c2)
+        radial = np.hypot(x / a, y / c)
+        keep = (np.abs(radial - 1.0) * min(a, c) < config.curve_band_m) & (y > -config.curve_band_m)
+    count = int(np.count_nonzero(keep))
+    if count < config.min_points:
+        return ArchFit(None, count, "too few points on the ring", folded=True)
+    arch = _Arch(np.array([centre[0], centre[1], height]), along, rise, float(a), float(c))
+    part = _arch_part(arch, pts[index[keep]], score, config)
+    return ArchFit(part, count, "", index[keep], folded=True)
 
 
 @dataclass(frozen=True)

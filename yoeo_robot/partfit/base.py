@@ -3,9 +3,10 @@ after the network, and the parts those points contradict demoted.
 
 For each part the class's fitter (:mod:`.registry`) snaps the faces the task grasps onto
 the part's own points. A snapped drawer's handle is then looked for standing off its front
-(:func:`~.drawer.panel_handle`), a bucket handle's arch is fitted to the object's labelled
-points (:func:`~.arch.fit_arch`), and, the last resort for when the network's drawers fail,
-a drawer's front is fitted to the points labelled drawer (:func:`~.drawer.fit_front`).
+(:func:`~.drawer.panel_handle`), a bucket handle's arch, standing or folded flat, is fitted
+to the object's labelled points (:func:`~.arch.fit_arch`), and, the last resort for when
+the network's drawers fail, a drawer's front is fitted to the points labelled drawer
+(:func:`~.drawer.fit_front`).
 """
 
 from __future__ import annotations
@@ -159,11 +160,13 @@ def refine_in_base(
             np.isin(labels, [CLASS_IDS[n] for n in ARCH_LABELS]),
             labels == CLASS_IDS["background"],
             score=best_score("hinge_handle"),
+            camera=camera,
         )
         if fit.part is not None:
+            shape = "folded arch" if fit.folded else "arch"
             add(
                 replace(fit.part, point_index=seen[fit.inliers]),
-                f"arch fitted to {fit.on_curve} of the object's {len(seen)} points",
+                f"{shape} fitted to {fit.on_curve} of the object's {len(seen)} points",
                 "arch fit",
             )
     if front_index is not None and len(front_index):
