@@ -30,7 +30,7 @@ MATCH_M = 0.03
 
 
 def _lid_handles_true(view: dict, k: int, R: np.ndarray, t: np.ndarray, e: np.ndarray) -> list:
-    """Box centres of the fixed handles seen on lid ``k``'s free edge or top."""
+    """Box centres and classes of the fixed handles seen on lid ``k``'s free edge or top."""
     out = []
     fixed = [CLASS_IDS["line_fixed_handle"], CLASS_IDS["round_fixed_handle"]]
     for j in np.flatnonzero(np.isin(view["part_class"], fixed)):
@@ -38,13 +38,13 @@ def _lid_handles_true(view: dict, k: int, R: np.ndarray, t: np.ndarray, e: np.nd
         near = np.all(np.abs(local) <= e / 2.0 + 0.06)
         on_face = local[1] > e[1] / 2.0 - 0.01 or local[2] > e[2] / 2.0 - 0.005
         if near and on_face and np.count_nonzero(view["instance"] == j) >= 10:
-            out.append(view["part_t"][j])
+            out.append((view["part_t"][j], int(view["part_class"][j])))
     return out
 
 
 def measure(split: Path) -> dict:
     snapper = LidSnap()
-    counts = dict(lids=0, snapped=0, lids_with_handle=0, true_finds=0, false_finds=0)
+    counts = dict(lids=0, snapped=0, lids_with_handle=0, true_finds=0, class_right=0, false_finds=0)
     for path in sorted(split.glob("*.npz")):
         with np.load(path) as z:
             view = {key: z[key] for key in z.files if key != "meta"}
@@ -70,8 +70,12 @@ def measure(split: Path) -> dict:
             counts["snapped"] += 1
             for _, handle in lid_handles(fit.parts[0], context, up):
                 centre = np.asarray(handle.t)
-                d = min((np.linalg.norm(centre - c) for c in truth), default=np.inf)
+                d, cls = min(
+                    ((float(np.linalg.norm(centre - c)), j) for c, j in truth),
+                    default=(np.inf, -1),
+                )
                 counts["true_finds" if d < MATCH_M else "false_finds"] += 1
+                counts["class_right"] += bool(d < MATCH_M and cls == int(handle.class_id))
     return {"split": str(split), **counts}
 
 
