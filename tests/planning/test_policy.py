@@ -115,6 +115,34 @@ def test_up_rule_raises_the_handle_whichever_way_it_rests():
     assert np.sign(down_side.angle_rad) != np.sign(up.angle_rad)
 
 
+def test_a_handle_folded_flat_is_grasped_standing_further_off():
+    """hinge_handle: the apex of a standing handle is taken 1.5 cm outside it, that of one
+    lying level (folded around its bucket) 2.5 cm (``level_offset_m``)."""
+    task = load_task("hinge_handle", TASKS)
+    (handle,) = example("hinge_handle").parts
+    R = np.asarray(handle.R)
+    assert abs(R[2, 2]) > np.sin(np.radians(task.grasp.level_within_deg))  # it stands
+
+    def outside_apex(part) -> float:
+        grasp = resolve_task_poses(task, [part], 0).grasp
+        apex = np.asarray(part.t) + np.asarray(part.R)[:, 2] * part.extents[2] / 2
+        return float((grasp[:3, 3] - apex) @ np.asarray(part.R)[:, 2])
+
+    assert outside_apex(handle) == pytest.approx(task.grasp.offset_m[2])
+    pivot = handle.t - R[:, 2] * handle.extents[2] / 2
+    for lean_deg, level in ((75.0, True), (65.0, False)):
+        lean = np.radians(lean_deg)
+        z = np.cos(lean) * np.array([0.0, 0.0, 1.0]) + np.sin(lean) * np.cross(R[:, 0], [0, 0, 1])
+        z /= np.linalg.norm(z)
+        turned = dataclasses.replace(
+            handle,
+            R=np.column_stack([R[:, 0], np.cross(z, R[:, 0]), z]),
+            t=pivot + z * handle.extents[2] / 2,
+        )
+        offset = task.grasp.level_offset_m if level else task.grasp.offset_m
+        assert outside_apex(turned) == pytest.approx(offset[2])
+
+
 def test_a_lid_is_pinched_under_its_top_face_whatever_its_estimated_thickness():
     task = load_task("hinge_lid", TASKS)
     lid = example("hinge_lid").parts[0]

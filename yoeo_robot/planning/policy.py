@@ -130,7 +130,12 @@ def grasp_frame(
     R_t = np.asarray(target.R, dtype=float)
     R_h = np.asarray(holder.R, dtype=float)
     point = np.asarray(spec.point) * np.asarray(holder.extents, dtype=float)
-    point = R_h @ (point + np.asarray(spec.offset_m)) + np.asarray(holder.t, dtype=float)
+    offset = spec.offset_m
+    if spec.level_offset_m is not None and abs(float(R_h[2, 2])) < np.sin(
+        np.radians(spec.level_within_deg)
+    ):
+        offset = spec.level_offset_m  # the box's z lies level (base frame: z up)
+    point = R_h @ (point + np.asarray(offset)) + np.asarray(holder.t, dtype=float)
     z = R_t @ np.asarray(spec.approach)
     x = R_t @ np.asarray(spec.closing)
     if spec.approach_from_face and holder is not target:

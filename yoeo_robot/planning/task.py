@@ -71,6 +71,14 @@ class GraspSpec(StrictModel):
             " on (a lid's top or its front edge) instead of along ``approach``"
         ),
     )
+    level_offset_m: Vec3 | None = Field(
+        default=None,
+        description=(
+            "the offset [m] used instead of offset_m when the box's z lies within"
+            " level_within_deg of level (a bucket handle folded flat around its bucket)"
+        ),
+    )
+    level_within_deg: float = Field(default=20.0, gt=0.0, le=90.0)
     face_clearance_m: float | None = Field(
         default=None,
         ge=0.0,
