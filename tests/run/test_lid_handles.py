@@ -96,6 +96,21 @@ def test_the_lid_snapped_with_a_tab_keeps_its_own_edge_and_finds_the_handle_on_i
     assert abs(np.asarray(handle.R)[:, 0] @ R[:, 0]) > 0.99  # its bar along the edge
 
 
+def test_a_short_knob_on_the_free_edge_is_a_knob_though_the_slab_cuts_it_to_a_bar():
+    """A round knob 2.3 cm across on the free edge, centred under the top: the top's slab
+    keeps only its upper 1.1 cm (a bar's aspect, 2.3 x 1.1 cm); shorter than 3 cm along the
+    edge, it is a knob all the same. A bar 5 cm long, as thin, stays a bar."""
+    rng = np.random.default_rng(5)
+    top = _top(rng, n=4000)
+    for length, name in ((0.023, "round_fixed_handle"), (0.05, "line_fixed_handle")):
+        part = _bar(rng, n=200, length=length, reach=0.025)
+        part[:, 2] = rng.uniform(-0.001, 0.01, len(part))  # down to the slab's bottom
+        context = _to_base(np.vstack([top, part]))
+        found = lid_handles(_lid(), context, UP)
+        assert [face for face, _ in found] == ["free edge"]
+        assert int(found[0][1].class_id) == CLASS_IDS[name]
+
+
 def test_a_knob_on_a_level_lid_is_found_and_an_open_lids_top_is_not_searched():
     rng = np.random.default_rng(3)
     knob = np.column_stack(

@@ -213,7 +213,9 @@ class HandleConfig:
     link_m: float = 0.015
     """Standing points this close (chained) are one group [m]."""
     bar_ratio: float = 2.0
-    """A group this many times longer than wide is a bar, else a knob."""
+    """A group this many times longer than wide is a bar, else a knob ..."""
+    min_bar_m: float = 0.0
+    """... and a group shorter than this is a knob whatever its width [m]."""
     min_size_m: float = 0.01
     """The smallest extent of a found handle [m]."""
     voxel_m: float = 0.005
@@ -266,7 +268,8 @@ def panel_handle(
     box_lo[2] = half[2]  # the handle reaches back to the panel it is mounted on
     size = np.maximum(box_hi - box_lo, config.min_size_m)
     centre = (box_lo + box_hi) / 2.0
-    if max(size[0], size[1]) >= config.bar_ratio * min(size[0], size[1]):
+    long = max(size[0], size[1])
+    if long >= config.bar_ratio * min(size[0], size[1]) and long >= config.min_bar_m:
         along = 0 if size[0] >= size[1] else 1
         x = R[:, along]
         z = R[:, 2]

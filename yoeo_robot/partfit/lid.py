@@ -110,9 +110,11 @@ def front_tab(local: np.ndarray, config: TabConfig = TabConfig()) -> np.ndarray:
     return tab if depth >= config.min_depth_m and enough else none
 
 
-EDGE_HANDLE = HandleConfig(standoff_m=(-0.01, 0.08), min_points=10, rim_y_m=-0.02)
+EDGE_HANDLE = HandleConfig(standoff_m=(-0.01, 0.08), min_points=10, rim_y_m=-0.02, min_bar_m=0.03)
 """A handle on a lid's free edge, among the points beyond it: searched for as on a drawer's
-front, from the edge on, in an outline grown 2 cm above and below the lid's thickness."""
+front, from the edge on, in an outline grown 2 cm above and below the lid's thickness; one
+shorter than 3 cm along the edge is a knob (the top's slab cuts a knob on the edge to a
+bar's thickness; the bars there are 4 cm long or more)."""
 
 
 @dataclass(frozen=True)
