@@ -111,6 +111,26 @@ def test_a_short_knob_on_the_free_edge_is_a_knob_though_the_slab_cuts_it_to_a_ba
         assert int(found[0][1].class_id) == CLASS_IDS[name]
 
 
+def test_a_bar_at_mid_height_of_a_thick_lids_edge_is_found():
+    """A chest's lid 4.4 cm thick with a bar at the middle of its free edge's height, 1.5 cm
+    under the top at its highest: below the top's own slab, found all the same."""
+    rng = np.random.default_rng(6)
+    extents = np.array([0.30, 0.30, 0.044])
+    top = _top(rng, n=4000)
+    top[:, 2] += 0.012  # the top face at z = +0.022
+    front = np.column_stack(
+        [rng.uniform(-0.15, 0.15, 800), np.full(800, 0.15), rng.uniform(-0.022, 0.022, 800)]
+    )
+    bar = _bar(rng, n=300, length=0.1, reach=0.03)
+    bar[:, 2] = rng.uniform(-0.007, 0.007, len(bar))
+    context = _to_base(np.vstack([top, front, bar]))
+    found = lid_handles(_lid(extents=extents), context, UP)
+    assert [face for face, _ in found] == ["free edge"]
+    handle = found[0][1]
+    assert int(handle.class_id) == CLASS_IDS["line_fixed_handle"]
+    assert np.linalg.norm(np.asarray(handle.t) - _to_base(np.array([0.0, 0.165, 0.0]))) < 0.012
+
+
 def test_a_knob_on_a_level_lid_is_found_and_an_open_lids_top_is_not_searched():
     rng = np.random.default_rng(3)
     knob = np.column_stack(

@@ -141,6 +141,9 @@ class LidConfig:
     """What reaches beyond the free edge in the top's plane (a handle), cut off the lid."""
     level_deg: float = 20.0
     """A lid's top is searched for a handle when it lies within this of level."""
+    deep_margin_m: float = 0.004
+    """When the top's slab shows no handle on the free edge, a slab reaching this far under
+    the lid's bottom face is searched [m]."""
     round_gain: float = 1.15
     """An outline whose bounding rectangle grows by less than this over all angles is round
     (a circle: 1.0; a square: 2.0; a square with corners rounded by 0.42 of its side: 1.14)."""
@@ -235,6 +238,33 @@ class LidSnap:
         return snap(part, context, config.snap, place=place, turn=turn)
 
 
+def _edge_handle(
+    lid: PartEstimate,
+    local: np.ndarray,
+    own: np.ndarray,
+    half: np.ndarray,
+    config: LidConfig,
+    edge: HandleConfig,
+) -> PartEstimate | None:
+    """The handle on a lid's free edge: the tab its top's patch (``config.slab_m`` thick)
+    reaches beyond the edge (:func:`front_tab`), searched as a drawer's front is; None when
+    there is none (or the outline is round)."""
+    patch = lid_patch(local, own, half[2], half, config)
+    if patch is None or is_round(patch[:, :2], config.round_gain):
+        return None
+    tab = patch[front_tab(patch, config.tab)]
+    if not len(tab):
+        return None
+    R = np.asarray(lid.R, dtype=float)
+    # the free edge as a panel: its x the lid's, its outward normal the lid's +y
+    facing = replace(
+        lid,
+        R=np.column_stack([R[:, 0], -R[:, 2], R[:, 1]]),
+        extents=np.array([2.0 * half[0], 2.0 * half[2], 2.0 * half[1]]),
+    )
+    return panel_handle(facing, tab @ R.T + np.asarray(lid.t, dtype=float), edge)
+
+
 def lid_handles(
     lid: PartEstimate,
     context: np.ndarray,
@@ -256,21 +286,16 @@ def lid_handles(
     local = to_local(context, R, t)
     found = []
     inside = np.all(np.abs(local) <= half + 1e-3, axis=1)
-    patch = None
-    if np.count_nonzero(inside) >= config.min_points:
-        patch = lid_patch(local, local[inside], half[2], half, config)
-    if patch is not None and not is_round(patch[:, :2], config.round_gain):
-        tab = patch[front_tab(patch, config.tab)]
-        if len(tab):
-            # the free edge as a panel: its x the lid's, its outward normal the lid's +y
-            facing = replace(
-                lid,
-                R=np.column_stack([R[:, 0], -R[:, 2], R[:, 1]]),
-                extents=np.array([2.0 * half[0], 2.0 * half[2], 2.0 * half[1]]),
-            )
-            handle = panel_handle(facing, tab @ R.T + t, edge)
-            if handle is not None:
-                found.append(("free edge", handle))
+    # the top's slab; then, when it shows no handle on the edge, one reaching the lid's
+    # bottom face (a thick lid's edge handle sits at mid-height, under the top's slab)
+    deep = replace(config, slab_m=4.0 * float(half[2]) + config.deep_margin_m)
+    for slab in (config, deep) if deep.slab_m > config.slab_m else (config,):
+        handle = None
+        if np.count_nonzero(inside) >= config.min_points:
+            handle = _edge_handle(lid, local, local[inside], half, slab, edge)
+        if handle is not None:
+            found.append(("free edge", handle))
+            break
     level = up is None or float(R[:, 2] @ np.asarray(up, dtype=float)) >= np.cos(
         np.radians(config.level_deg)
     )
