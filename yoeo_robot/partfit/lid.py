@@ -141,9 +141,9 @@ class LidConfig:
     """What reaches beyond the free edge in the top's plane (a handle), cut off the lid."""
     level_deg: float = 20.0
     """A lid's top is searched for a handle when it lies within this of level."""
-    deep_margin_m: float = 0.004
+    deep_margin_m: float = 0.002
     """When the top's slab shows no handle on the free edge, a slab reaching this far under
-    the lid's bottom face is searched [m]."""
+    the lid's bottom face (as far over its top) is searched [m]."""
     round_gain: float = 1.15
     """An outline whose bounding rectangle grows by less than this over all angles is round
     (a circle: 1.0; a square: 2.0; a square with corners rounded by 0.42 of its side: 1.14)."""
@@ -286,16 +286,16 @@ def lid_handles(
     local = to_local(context, R, t)
     found = []
     inside = np.all(np.abs(local) <= half + 1e-3, axis=1)
-    # the top's slab; then, when it shows no handle on the edge, one reaching the lid's
-    # bottom face (a thick lid's edge handle sits at mid-height, under the top's slab)
-    deep = replace(config, slab_m=4.0 * float(half[2]) + config.deep_margin_m)
-    for slab in (config, deep) if deep.slab_m > config.slab_m else (config,):
-        handle = None
-        if np.count_nonzero(inside) >= config.min_points:
+    if np.count_nonzero(inside) >= config.min_points:
+        # the top's slab; then, when it shows no handle on the edge, one reaching the lid's
+        # bottom face (a thick lid's edge handle sits at mid-height, under the top's slab)
+        deep = 2.0 * (2.0 * float(half[2]) + config.deep_margin_m)
+        slabs = [config] + ([replace(config, slab_m=deep)] if deep > config.slab_m else [])
+        for slab in slabs:
             handle = _edge_handle(lid, local, local[inside], half, slab, edge)
-        if handle is not None:
-            found.append(("free edge", handle))
-            break
+            if handle is not None:
+                found.append(("free edge", handle))
+                break
     level = up is None or float(R[:, 2] @ np.asarray(up, dtype=float)) >= np.cos(
         np.radians(config.level_deg)
     )
