@@ -133,11 +133,10 @@ class FoldedConfig:
     level_band_m: float = 0.015
     """... and within this of their median height (the ring is level) [m]."""
     min_span_deg: float = 60.0
-    """The seen arc spans at least this about the axis ..."""
+    """The seen arc spans at least this about the axis, unbroken ..."""
     bin_deg: float = 10.0
-    min_filled: float = 0.7
-    """... with this share of its ``bin_deg`` sectors holding points (a standing arch's legs
-    come under the lip on two short runs)."""
+    """... every one of its sectors this wide holding points (a standing arch's legs come
+    under the lip on two short runs)."""
     end_percentile: float = 2.0
     """The arc's ends: this percentile of its points' bearings from either side."""
     both_pivots_deg: float = 160.0
@@ -408,6 +407,27 @@ def _wrap(angle: np.ndarray) -> np.ndarray:
     return (angle + np.pi) % (2.0 * np.pi) - np.pi
 
 
+def _longest_arc(q: np.ndarray, sector_deg: float) -> np.ndarray:
+    """(M,) bool: the points ``q`` (M,2, about an axis) in the longest unbroken run of
+    ``sector_deg`` sectors holding points (a ring's seen arc; stray points beyond a gap, or a
+    standing arch's two legs, are not one run with it)."""
+    n = round(360.0 / sector_deg)
+    sector = np.floor(np.mod(np.arctan2(q[:, 1], q[:, 0]), 2.0 * np.pi) / np.radians(sector_deg))
+    sector = sector.astype(np.int64) % n
+    filled = np.bincount(sector, minlength=n) > 0
+    if filled.all():
+        return np.ones(len(q), dtype=bool)
+    start = int(np.flatnonzero(~filled)[0])  # walk the circle from an empty sector
+    best, best_start, run = 0, 0, 0
+    for step in range(1, n + 1):
+        k = (start + step) % n
+        run = run + 1 if filled[k] else 0
+        if run > best:
+            best, best_start = run, (k - run + 1) % n
+    chosen = (best_start + np.arange(best)) % n
+    return np.isin(sector, chosen)
+
+
 def fit_folded(
     points: np.ndarray,
     body: np.ndarray,
@@ -424,7 +444,12 @@ def fit_folded(
     camera's side, the fold a quarter turn from it toward the arc; the half ellipse's
     semi-axes by least squares."""
     pts = np.asarray(points, dtype=float)
+    body = np.asarray(body, dtype=bool)
     f = folded
+    if np.count_nonzero(body) < config.min_body_points:
+        return ArchFit(
+            None, reason=f"{np.count_nonzero(body)} body points for the rim", folded=True
+        )
     rim = rim_height(pts[body], config)
     below = pts[:, 2] - rim
     band = body & (below > f.rim_band_m[0]) & (below < f.rim_band_m[1])
@@ -445,14 +470,13 @@ def fit_folded(
         return ArchFit(None, reason="no ring outside the rim", folded=True)
     height = float(np.median(pts[cand, 2]))
     index = np.flatnonzero(cand & (np.abs(pts[:, 2] - height) < f.level_band_m))
+    index = index[_longest_arc(pts[index, :2] - centre, f.bin_deg)]
     q = pts[index, :2] - centre
     bearing = np.arctan2(q[:, 1], q[:, 0])
     mean = float(np.arctan2(np.mean(np.sin(bearing)), np.mean(np.cos(bearing))))
     rel = _wrap(bearing - mean)
     lo, hi = np.percentile(rel, [f.end_percentile, 100.0 - f.end_percentile])
-    sectors = np.arange(lo, hi + 1e-9, np.radians(f.bin_deg))
-    filled = np.mean(np.histogram(rel, bins=sectors)[0] > 0) if len(sectors) > 2 else 0.0
-    if hi - lo < np.radians(f.min_span_deg) or filled < f.min_filled:
+    if len(index) < config.min_points or hi - lo < np.radians(f.min_span_deg):
         return ArchFit(None, reason="no level arc outside the rim", folded=True)
     seen_from = float(np.arctan2(camera[1] - centre[1], camera[0] - centre[0]))
     if hi - lo >= np.radians(f.both_pivots_deg):
@@ -481,6 +505,8 @@ def fit_folded(
     count = int(np.count_nonzero(keep))
     if count < config.min_points:
         return ArchFit(None, count, "too few points on the ring", folded=True)
+    if not _sized(np.array(a), np.array(c), config):
+        return ArchFit(None, count, "the ring is not a handle's size", folded=True)
     arch = _Arch(np.array([centre[0], centre[1], height]), along, rise, float(a), float(c))
     part = _arch_part(arch, pts[index[keep]], score, config)
     return ArchFit(part, count, "", index[keep], folded=True)
