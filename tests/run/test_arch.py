@@ -294,3 +294,19 @@ def test_no_folded_handle_on_a_rectangular_container_or_on_two_legs():
     points = np.vstack([legs, wall, rim])
     fit = fit_folded(points, np.ones(len(points), bool), CAMERA)
     assert fit.part is None and "arc" in fit.reason
+
+
+def test_stray_points_across_the_bucket_do_not_stretch_the_folded_arc():
+    """A few points outside the rim at the ring's height on the far side (noise, a table
+    edge): the arc is still the ring's own, its pivot at the ring's end."""
+    rng = np.random.default_rng(13)
+    ring, truth = _folded(rng, -60.0)
+    wall, rim = _bucket(rng)
+    far = np.radians(rng.uniform(100.0, 115.0, 8))
+    stray = np.column_stack(
+        [CENTRE[0] + 0.16 * np.cos(far), CENTRE[1] + 0.16 * np.sin(far), np.full(8, RIM_Z - 0.025)]
+    )
+    points, _, _ = _scene(np.vstack([ring, stray]), np.vstack([wall, rim]))
+    fit = fit_arch(points, np.zeros(len(points), bool), np.ones(len(points), bool), camera=CAMERA)
+    assert fit.part is not None and fit.folded, fit.reason
+    _check(fit.part, truth, apex_m=0.015, pivot_m=0.012, axis_deg=6.0)

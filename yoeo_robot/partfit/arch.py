@@ -16,9 +16,9 @@ A handle folded flat (:func:`fit_folded`) hangs from its pivots around the outsi
 round container, under its lip: a level half ring about the container's axis, outside the
 rim's circle, whatever the network labelled its points. Near-circular, its arc alone does
 not show where its pivots are; the ends of the arc the camera sees do: one is a pivot, the
-other where the ring passes behind the container, and the pivot is the end on the camera's
-side (unless the arc spans both). :func:`fit_arch` keeps the folded arch when it holds more
-points than the standing one.
+other where the ring passes behind the container (or both are pivots), and the end on the
+camera's side is a pivot. :func:`fit_arch` keeps the folded arch when it holds more points
+than the standing one.
 
 :class:`ArchSnap` snaps a network's handle instead: its pivot line levelled, its top onto
 the top of its points in the arch's plane, and an arch shorter than its seen legs grown
@@ -139,8 +139,6 @@ class FoldedConfig:
     under the lip on two short runs)."""
     end_percentile: float = 2.0
     """The arc's ends: this percentile of its points' bearings from either side."""
-    both_pivots_deg: float = 160.0
-    """An arc spanning this much shows both pivots: the fold is its middle."""
     refits: int = 4
     """Rounds of the half ellipse's least squares, each on the points within the curve band
     of the last."""
@@ -479,9 +477,7 @@ def fit_folded(
     if len(index) < config.min_points or hi - lo < np.radians(f.min_span_deg):
         return ArchFit(None, reason="no level arc outside the rim", folded=True)
     seen_from = float(np.arctan2(camera[1] - centre[1], camera[0] - centre[0]))
-    if hi - lo >= np.radians(f.both_pivots_deg):
-        fold = mean + (lo + hi) / 2.0
-    elif abs(_wrap(mean + lo - seen_from)) <= abs(_wrap(mean + hi - seen_from)):
+    if abs(_wrap(mean + lo - seen_from)) <= abs(_wrap(mean + hi - seen_from)):
         fold = mean + lo + np.pi / 2.0
     else:
         fold = mean + hi - np.pi / 2.0
