@@ -310,3 +310,15 @@ def test_stray_points_across_the_bucket_do_not_stretch_the_folded_arc():
     fit = fit_arch(points, np.zeros(len(points), bool), np.ones(len(points), bool), camera=CAMERA)
     assert fit.part is not None and fit.folded, fit.reason
     _check(fit.part, truth, apex_m=0.015, pivot_m=0.012, axis_deg=6.0)
+
+
+def test_a_bail_reaching_far_out_of_a_small_bucket_is_fitted_folded():
+    """Folded round a small bucket's lip, a bail reaches out 1.4 times its half-width from its
+    pivot line (more than a standing arch's aspect allows): still a handle's size."""
+    rng = np.random.default_rng(14)
+    ring, truth = _folded(rng, -70.0, half_width=0.14, depth=0.196)
+    wall, rim = _bucket(rng)
+    points = np.vstack([ring, wall, rim])
+    fit = fit_arch(points, np.zeros(len(points), bool), np.ones(len(points), bool), camera=CAMERA)
+    assert fit.part is not None and fit.folded, fit.reason
+    _check(fit.part, truth, apex_m=0.015, pivot_m=0.012, axis_deg=6.0)

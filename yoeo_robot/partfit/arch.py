@@ -501,7 +501,10 @@ def fit_folded(
     count = int(np.count_nonzero(keep))
     if count < config.min_points:
         return ArchFit(None, count, "too few points on the ring", folded=True)
-    if not _sized(np.array(a), np.array(c), config):
+    (wa_lo, wa_hi), (h_lo, h_hi) = config.semi_axes_m
+    # (not the standing arch's aspect: folded round a small bucket's lip, a bail reaches
+    # out as far from its pivot line as 1.4 times its half-width)
+    if not (wa_lo < a < wa_hi and h_lo < c < h_hi):
         return ArchFit(None, count, "the ring is not a handle's size", folded=True)
     arch = _Arch(np.array([centre[0], centre[1], height]), along, rise, float(a), float(c))
     part = _arch_part(arch, pts[index[keep]], score, config)
