@@ -426,6 +426,14 @@ def _longest_arc(q: np.ndarray, sector_deg: float) -> np.ndarray:
     return np.isin(sector, chosen)
 
 
+class _NoRing(Exception):
+    """Why :func:`fit_folded` keeps no ring (and how many points lay on the last one)."""
+
+    def __init__(self, reason: str, count: int = 0) -> None:
+        super().__init__(reason)
+        self.reason, self.count = reason, count
+
+
 def fit_folded(
     points: np.ndarray,
     body: np.ndarray,
@@ -438,77 +446,127 @@ def fit_folded(
     """The bucket handle folded flat (see the module docstring) of the object whose points
     (N,3, base frame) are ``points``, ``body`` (N, bool) those labelled no part, seen from
     ``camera`` (3,): the rim's circle from the body's points under the rim; the ring's points
-    outside it at one height under the rim; the pivot at the end of their arc on the
-    camera's side, the fold a quarter turn from it toward the arc; the half ellipse's
-    semi-axes by least squares."""
+    outside it at one height under the rim, on their longest unbroken arc; the pivot at the
+    arc's end on the camera's side, the fold a quarter turn from it toward the arc; the half
+    ellipse's semi-axes by least squares."""
     pts = np.asarray(points, dtype=float)
     body = np.asarray(body, dtype=bool)
-    f = folded
     if np.count_nonzero(body) < config.min_body_points:
-        return ArchFit(
-            None, reason=f"{np.count_nonzero(body)} body points for the rim", folded=True
-        )
-    rim = rim_height(pts[body], config)
-    below = pts[:, 2] - rim
-    band = body & (below > f.rim_band_m[0]) & (below < f.rim_band_m[1])
-    if np.count_nonzero(band) < config.min_points:
-        return ArchFit(None, reason="too few rim points for its circle", folded=True)
-    centre, radius = _circle(pts[band, :2])
-    off_round = float(np.median(np.abs(np.linalg.norm(pts[band, :2] - centre, axis=1) - radius)))
+        reason = f"{np.count_nonzero(body)} body points for the rim"
+        return ArchFit(None, reason=reason, folded=True)
+    below = pts[:, 2] - rim_height(pts[body], config)
+    try:
+        centre, lip = _rim_circle(pts[body & _within(below, folded.rim_band_m)], folded, config)
+        index, height = _ring(pts, below, centre, lip, folded, config)
+        q = pts[index, :2] - centre
+        rise = _fold(q, np.asarray(camera, dtype=float)[:2] - centre, folded)
+        along = np.cross(UP, rise)
+        a, c, keep = _half_ellipse(q @ along[:2], q @ rise[:2], folded, config)
+    except _NoRing as no:
+        return ArchFit(None, no.count, no.reason, folded=True)
+    middle = np.array([centre[0], centre[1], height])
+    part = _arch_part(_Arch(middle, along, rise, a, c), pts[index[keep]], score, config)
+    return ArchFit(part, int(np.count_nonzero(keep)), "", index[keep], folded=True)
+
+
+def _within(values: np.ndarray, bounds: tuple[float, float]) -> np.ndarray:
+    return (values > bounds[0]) & (values < bounds[1])
+
+
+def _rim_circle(band: np.ndarray, f: FoldedConfig, config: ArchConfig) -> tuple[np.ndarray, float]:
+    """The rim's centre (2,) and its lip's radius from the body's points on the rim's band
+    (M,3); :class:`_NoRing` when too few or not round."""
+    if len(band) < config.min_points:
+        raise _NoRing("too few rim points for its circle")
+    centre, radius = _circle(band[:, :2])
+    distance = np.linalg.norm(band[:, :2] - centre, axis=1)
+    off_round = float(np.median(np.abs(distance - radius)))
     if (
         not f.rim_radius_m[0] < radius < f.rim_radius_m[1]
         or off_round > f.max_out_of_round * radius
     ):
-        return ArchFit(None, reason="the rim is not round", folded=True)
-    lip = float(np.percentile(np.linalg.norm(pts[band, :2] - centre, axis=1), f.lip_percentile))
+        raise _NoRing("the rim is not round")
+    return centre, float(np.percentile(distance, f.lip_percentile))
+
+
+def _ring(
+    pts: np.ndarray,
+    below: np.ndarray,
+    centre: np.ndarray,
+    lip: float,
+    f: FoldedConfig,
+    config: ArchConfig,
+) -> tuple[np.ndarray, float]:
+    """Indices of the ring's points and its height: outside the lip and under the rim
+    (``below`` the points' heights from it), at their median height, on their longest
+    unbroken arc about the axis; :class:`_NoRing` when there is no such arc
+    ``min_span_deg`` long."""
     rho = np.linalg.norm(pts[:, :2] - centre, axis=1)
-    cand = (rho > lip + f.radial_m[0]) & (rho < lip + f.radial_m[1])
-    cand &= (below < -f.depth_m[0]) & (below > -f.depth_m[1])
+    cand = _within(rho - lip, f.radial_m) & _within(-below, f.depth_m)
     if np.count_nonzero(cand) < config.min_points:
-        return ArchFit(None, reason="no ring outside the rim", folded=True)
+        raise _NoRing("no ring outside the rim")
     height = float(np.median(pts[cand, 2]))
     index = np.flatnonzero(cand & (np.abs(pts[:, 2] - height) < f.level_band_m))
     index = index[_longest_arc(pts[index, :2] - centre, f.bin_deg)]
-    q = pts[index, :2] - centre
+    lo, hi, _ = _arc_ends(pts[index, :2] - centre, f)
+    if len(index) < config.min_points or hi - lo < np.radians(f.min_span_deg):
+        raise _NoRing("no level arc outside the rim")
+    return index, height
+
+
+def _arc_ends(q: np.ndarray, f: FoldedConfig) -> tuple[float, float, float]:
+    """The ends of the arc of points ``q`` (M,2, about the axis) as bearings from their mean
+    (``end_percentile`` from either side), and the mean bearing [rad]."""
     bearing = np.arctan2(q[:, 1], q[:, 0])
     mean = float(np.arctan2(np.mean(np.sin(bearing)), np.mean(np.cos(bearing))))
-    rel = _wrap(bearing - mean)
-    lo, hi = np.percentile(rel, [f.end_percentile, 100.0 - f.end_percentile])
-    if len(index) < config.min_points or hi - lo < np.radians(f.min_span_deg):
-        return ArchFit(None, reason="no level arc outside the rim", folded=True)
-    seen_from = float(np.arctan2(camera[1] - centre[1], camera[0] - centre[0]))
+    lo, hi = np.percentile(_wrap(bearing - mean), [f.end_percentile, 100.0 - f.end_percentile])
+    return float(lo), float(hi), mean
+
+
+def _fold(q: np.ndarray, camera: np.ndarray, f: FoldedConfig) -> np.ndarray:
+    """The level direction (3,) from the pivot line toward the apex of the ring whose points
+    are ``q`` (M,2, about the axis), seen from ``camera`` (2, from the axis): the arc's end on
+    the camera's side is a pivot, and the apex a quarter turn from it toward the arc."""
+    lo, hi, mean = _arc_ends(q, f)
+    seen_from = float(np.arctan2(camera[1], camera[0]))
     if abs(_wrap(mean + lo - seen_from)) <= abs(_wrap(mean + hi - seen_from)):
         fold = mean + lo + np.pi / 2.0
     else:
         fold = mean + hi - np.pi / 2.0
-    rise = np.array([np.cos(fold), np.sin(fold), 0.0])
-    along = np.cross(UP, rise)
-    x, y = q @ along[:2], q @ rise[:2]
+    return np.array([np.cos(fold), np.sin(fold), 0.0])
+
+
+def _half_ellipse(
+    x: np.ndarray, y: np.ndarray, f: FoldedConfig, config: ArchConfig
+) -> tuple[float, float, np.ndarray]:
+    """Semi-axes along the pivot line and toward the apex of the half ellipse through the
+    ring's points (``x`` along the pivot line, ``y`` toward the apex, from its middle), by
+    least squares refitted on the points within the curve band of the last round, and the
+    (M,) mask of those; :class:`_NoRing` when too few, not an ellipse or not a handle's size."""
     keep = y > -config.curve_band_m
+    a = c = 0.0
     for _ in range(f.refits):
         if np.count_nonzero(keep) < config.min_points:
-            return ArchFit(None, reason="too few points on the ring", folded=True)
+            raise _NoRing("too few points on the ring")
         (inv_a2, inv_c2), *_ = np.linalg.lstsq(
             np.column_stack([x[keep] ** 2, y[keep] ** 2]),
             np.ones(np.count_nonzero(keep)),
             rcond=None,
         )
         if inv_a2 <= 0.0 or inv_c2 <= 0.0:
-            return ArchFit(None, reason="the ring is no half ellipse", folded=True)
-        a, c = 1.0 / np.sqrt(inv_a2), 1.0 / np.sqrt(inv_c2)
+            raise _NoRing("the ring is no half ellipse")
+        a, c = float(1.0 / np.sqrt(inv_a2)), float(1.0 / np.sqrt(inv_c2))
         radial = np.hypot(x / a, y / c)
         keep = (np.abs(radial - 1.0) * min(a, c) < config.curve_band_m) & (y > -config.curve_band_m)
     count = int(np.count_nonzero(keep))
     if count < config.min_points:
-        return ArchFit(None, count, "too few points on the ring", folded=True)
+        raise _NoRing("too few points on the ring", count)
     (wa_lo, wa_hi), (h_lo, h_hi) = config.semi_axes_m
     # (not the standing arch's aspect: folded round a small bucket's lip, a bail reaches
     # out as far from its pivot line as 1.4 times its half-width)
     if not (wa_lo < a < wa_hi and h_lo < c < h_hi):
-        return ArchFit(None, count, "the ring is not a handle's size", folded=True)
-    arch = _Arch(np.array([centre[0], centre[1], height]), along, rise, float(a), float(c))
-    part = _arch_part(arch, pts[index[keep]], score, config)
-    return ArchFit(part, count, "", index[keep], folded=True)
+        raise _NoRing("the ring is not a handle's size", count)
+    return a, c, keep
 
 
 @dataclass(frozen=True)
