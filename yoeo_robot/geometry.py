@@ -18,6 +18,7 @@ __all__ = [
     "rotation_angle_rad",
     "transform_points",
     "transform_vectors",
+    "wrap_to_pi",
 ]
 
 
@@ -71,6 +72,11 @@ def rotation_angle_rad(R: np.ndarray) -> float:
     R = np.asarray(R, dtype=float)
     skew = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
     return float(np.arctan2(np.linalg.norm(skew) / 2.0, (np.trace(R) - 1.0) / 2.0))
+
+
+def wrap_to_pi(angle_rad: np.ndarray | float) -> np.ndarray:
+    """Angles wrapped into [-pi, pi) [rad]."""
+    return (np.asarray(angle_rad, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
 
 
 def angle_between_rad(a: np.ndarray, b: np.ndarray) -> float:

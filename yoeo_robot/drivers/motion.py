@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from yoeo_robot.geometry import wrap_to_pi
 from yoeo_robot.trajectory import CONTROL_RATE_HZ, JointTrajectory, quintic_profile
 
 __all__ = ["nearest_equivalent", "plan_joint_move"]
@@ -27,7 +28,7 @@ def nearest_equivalent(q_from: np.ndarray, q_to: np.ndarray, continuous: np.ndar
     """
     q_to = np.array(q_to, dtype=float, copy=True)
     delta = q_to - q_from
-    wrapped = (delta + np.pi) % (2.0 * np.pi) - np.pi
+    wrapped = wrap_to_pi(delta)
     q_to[continuous] = (q_from + wrapped)[continuous]
     return q_to
 

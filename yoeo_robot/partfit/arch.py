@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import least_squares
 
+from yoeo_robot.geometry import wrap_to_pi
 from yoeo_robot.partfit.geometry import align_axis, in_plane
 from yoeo_robot.partfit.panels import SnapConfig, snap
 from yoeo_robot.partfit.protocol import Fit, FitContext, Refinement
@@ -401,10 +402,6 @@ def _circle(xy: np.ndarray) -> tuple[np.ndarray, float]:
     return centre, float(np.sqrt(max(k + centre @ centre, 0.0)))
 
 
-def _wrap(angle: np.ndarray) -> np.ndarray:
-    return (angle + np.pi) % (2.0 * np.pi) - np.pi
-
-
 def _longest_arc(q: np.ndarray, sector_deg: float) -> np.ndarray:
     """(M,) bool: the points ``q`` (M,2, about an axis) in the longest unbroken run of
     ``sector_deg`` sectors holding points (a ring's seen arc; stray points beyond a gap, or a
@@ -457,9 +454,9 @@ def fit_folded(
     below = pts[:, 2] - rim_height(pts[body], config)
     try:
         centre, lip = _rim_circle(pts[body & _within(below, folded.rim_band_m)], folded, config)
-        index, height = _ring(pts, below, centre, lip, folded, config)
+        index, height, ends = _ring(pts, below, centre, lip, folded, config)
         q = pts[index, :2] - centre
-        rise = _fold(q, np.asarray(camera, dtype=float)[:2] - centre, folded)
+        rise = _fold(ends, np.asarray(camera, dtype=float)[:2] - centre)
         along = np.cross(UP, rise)
         a, c, keep = _half_ellipse(q @ along[:2], q @ rise[:2], folded, config)
     except _NoRing as no:
@@ -496,11 +493,11 @@ def _ring(
     lip: float,
     f: FoldedConfig,
     config: ArchConfig,
-) -> tuple[np.ndarray, float]:
-    """Indices of the ring's points and its height: outside the lip and under the rim
-    (``below`` the points' heights from it), at their median height, on their longest
-    unbroken arc about the axis; :class:`_NoRing` when there is no such arc
-    ``min_span_deg`` long."""
+) -> tuple[np.ndarray, float, tuple[float, float, float]]:
+    """Indices of the ring's points, its height and its arc's ends (:func:`_arc_ends`):
+    outside the lip and under the rim (``below`` the points' heights from it), at their
+    median height, on their longest unbroken arc about the axis; :class:`_NoRing` when
+    there is no such arc ``min_span_deg`` long."""
     rho = np.linalg.norm(pts[:, :2] - centre, axis=1)
     cand = _within(rho - lip, f.radial_m) & _within(-below, f.depth_m)
     if np.count_nonzero(cand) < config.min_points:
@@ -508,10 +505,10 @@ def _ring(
     height = float(np.median(pts[cand, 2]))
     index = np.flatnonzero(cand & (np.abs(pts[:, 2] - height) < f.level_band_m))
     index = index[_longest_arc(pts[index, :2] - centre, f.bin_deg)]
-    lo, hi, _ = _arc_ends(pts[index, :2] - centre, f)
-    if len(index) < config.min_points or hi - lo < np.radians(f.min_span_deg):
+    ends = _arc_ends(pts[index, :2] - centre, f)
+    if len(index) < config.min_points or ends[1] - ends[0] < np.radians(f.min_span_deg):
         raise _NoRing("no level arc outside the rim")
-    return index, height
+    return index, height, ends
 
 
 def _arc_ends(q: np.ndarray, f: FoldedConfig) -> tuple[float, float, float]:
@@ -519,17 +516,18 @@ def _arc_ends(q: np.ndarray, f: FoldedConfig) -> tuple[float, float, float]:
     (``end_percentile`` from either side), and the mean bearing [rad]."""
     bearing = np.arctan2(q[:, 1], q[:, 0])
     mean = float(np.arctan2(np.mean(np.sin(bearing)), np.mean(np.cos(bearing))))
-    lo, hi = np.percentile(_wrap(bearing - mean), [f.end_percentile, 100.0 - f.end_percentile])
+    lo, hi = np.percentile(wrap_to_pi(bearing - mean), [f.end_percentile, 100.0 - f.end_percentile])
     return float(lo), float(hi), mean
 
 
-def _fold(q: np.ndarray, camera: np.ndarray, f: FoldedConfig) -> np.ndarray:
-    """The level direction (3,) from the pivot line toward the apex of the ring whose points
-    are ``q`` (M,2, about the axis), seen from ``camera`` (2, from the axis): the arc's end on
-    the camera's side is a pivot, and the apex a quarter turn from it toward the arc."""
-    lo, hi, mean = _arc_ends(q, f)
+def _fold(ends: tuple[float, float, float], camera: np.ndarray) -> np.ndarray:
+    """The level direction (3,) from the pivot line toward the apex of the ring whose arc
+    has the ``ends`` of :func:`_arc_ends`, seen from ``camera`` (2, from the axis): the arc's
+    end on the camera's side is a pivot, and the apex a quarter turn from it toward the
+    arc."""
+    lo, hi, mean = ends
     seen_from = float(np.arctan2(camera[1], camera[0]))
-    if abs(_wrap(mean + lo - seen_from)) <= abs(_wrap(mean + hi - seen_from)):
+    if abs(wrap_to_pi(mean + lo - seen_from)) <= abs(wrap_to_pi(mean + hi - seen_from)):
         fold = mean + lo + np.pi / 2.0
     else:
         fold = mean + hi - np.pi / 2.0

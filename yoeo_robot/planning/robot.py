@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from yoeo_robot.errors import InputError
+from yoeo_robot.geometry import wrap_to_pi
 from yoeo_robot.planning.urdf_gen import (
     ARM_SPECS,
     DEFAULT_ROBOT,
@@ -28,11 +29,6 @@ from yoeo_robot.planning.urdf_gen import (
 __all__ = ["COLLISION_LINKS", "RobotModel", "load_robot", "wrap_to_pi"]
 
 COLLISION_LINKS = (*LINK_NAMES, FINGERS_LINK)
-
-
-def wrap_to_pi(angle_rad: np.ndarray | float) -> np.ndarray:
-    """Angles wrapped into [-pi, pi) [rad]."""
-    return (np.asarray(angle_rad, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
 
 
 class RobotModel:
